@@ -1,0 +1,27 @@
+"""Shared fixtures: a typical building and the path to the shared San Antonio weather file."""
+
+from pathlib import Path
+
+import pytest
+
+from sccopt.buildings import BuildingParameters
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared"
+SAN_ANTONIO_EPW = SHARED / "data" / "weather" / "USA_TX_San.Antonio.Intl.AP.722530_TMY3.epw"
+
+
+@pytest.fixture
+def office() -> BuildingParameters:
+    """A medium office of plausible magnitude (R in K/W, C in J/K, W, m²)."""
+    return BuildingParameters(
+        r1=8.8e-6, r2=8.0e-4, r_win=1.9e-4, c_wall=8.25e8, c_zone=6.8e7,
+        cooling_capacity=5.0e5, cop=3.0, floor_area=5000.0,
+    )
+
+
+@pytest.fixture
+def san_antonio_epw() -> Path:
+    """The real San Antonio TMY3 file from ../shared; skips where ../shared is absent."""
+    if not SAN_ANTONIO_EPW.exists():
+        pytest.skip(f"shared weather file not found at {SAN_ANTONIO_EPW} (a fresh clone has no ../shared)")
+    return SAN_ANTONIO_EPW
