@@ -1,0 +1,105 @@
+"""Closed-loop simulation: the plant advances, the controller sees measurements and forecasts."""
+
+from __future__ import annotations
+
+import sys
+import time as wallclock
+from dataclasses import dataclass, field
+
+import numpy as np
+from tqdm import tqdm
+
+from sccopt.buildings import BuildingCluster
+from sccopt.control.base import ControlContext, Controller, Measurement
+from sccopt.errors import SccoptInputError
+from sccopt.sim.forecast import Forecaster
+from sccopt.sim.plant import BuildingPlant
+
+
+@dataclass
+class ControllerRun:
+    """Trajectories of one controller's closed-loop run; arrays are (T,) or (T, n).
+
+    States are sampled at the start of each plant step; cooling and electric power hold over
+    the step ``[t_k, t_k + plant_step)``.
+
+    Attributes
+    ----------
+    name : controller label
+    time : (T,) s from the scenario start
+    zone_temperature, wall_temperature : (T, n) °C
+    cooling_power : (T, n) W thermal, as applied (clipped to ``[0, capacity]``)
+    electric_power : (T, n) W, HVAC electric = cooling / COP
+    final_state : (n, 2) °C, [T_wall, T_zone] after the last step
+    control_step : s
+    wall_time : s spent in the run
+    diagnostics : per-control-step values the controller recorded (status, solve time, ...)
+    """
+
+    name: str
+    time: np.ndarray
+    zone_temperature: np.ndarray
+    wall_temperature: np.ndarray
+    cooling_power: np.ndarray
+    electric_power: np.ndarray
+    final_state: np.ndarray
+    control_step: float
+    wall_time: float
+    diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+def simulate(
+    cluster: BuildingCluster,
+    plant: BuildingPlant,
+    forecaster: Forecaster,
+    controller: Controller,
+    initial_state: np.ndarray,
+    n_steps: int,
+    progress: bool | None = None,
+) -> ControllerRun:
+    """Run ``controller`` on ``plant`` for ``n_steps`` plant steps from ``initial_state`` (n, 2).
+
+    The controller is called every ``controller.step`` seconds (a whole multiple of the plant
+    step; ``None`` = every plant step) and its output is held in between. ``progress``: show a
+    progress bar (default: only on a terminal, and only once a run takes over 2 s).
+    """
+    plant_step = plant.step
+    control_step = plant_step if controller.step is None else float(controller.step)
+    ratio = control_step / plant_step
+    if ratio < 1 or abs(ratio - round(ratio)) > 1e-9:
+        raise SccoptInputError(
+            f"controller {controller.name!r} step = {control_step} s is not a whole multiple "
+            f"of the plant step ({plant_step} s)"
+        )
+    ratio = int(round(ratio))
+    n = cluster.n_buildings
+    state = np.array(initial_state, dtype=float).reshape(n, 2)
+    zone = np.empty((n_steps, n))
+    wall = np.empty((n_steps, n))
+    cooling = np.empty((n_steps, n))
+    capacity = np.asarray(cluster.cooling_capacity)
+    controller.reset(ControlContext(cluster=cluster, plant_step=plant_step, forecaster=forecaster))
+    if progress is None:
+        progress = sys.stderr.isatty()
+    started = wallclock.perf_counter()
+    u = np.zeros(n)
+    for k in tqdm(range(n_steps), desc=controller.name, disable=not progress, delay=2.0, leave=False):
+        wall[k], zone[k] = state[:, 0], state[:, 1]
+        if k % ratio == 0:
+            command = controller.compute(Measurement(k * plant_step, state[:, 1].copy(), state[:, 0].copy()))
+            u = np.clip(np.asarray(command, dtype=float).reshape(n), 0.0, capacity)
+        cooling[k] = u
+        state = plant.advance(state, u, k)
+    elapsed = wallclock.perf_counter() - started
+    return ControllerRun(
+        name=controller.name,
+        time=np.arange(n_steps) * plant_step,
+        zone_temperature=zone,
+        wall_temperature=wall,
+        cooling_power=cooling,
+        electric_power=cooling / np.asarray(cluster.cop),
+        final_state=state,
+        control_step=control_step,
+        wall_time=elapsed,
+        diagnostics={key: np.asarray(values) for key, values in controller.diagnostics.items()},
+    )
