@@ -1,0 +1,30 @@
+"""sccopt: model, simulate and optimally control smart and connected communities.
+
+The few names a user needs::
+
+    import sccopt
+    spec = sccopt.load_problem("problems/paper_single_building.toml")
+    results = sccopt.run(spec)
+    sccopt.write_results("out.h5", results)
+    results = sccopt.load_results("out.h5")
+"""
+
+__version__ = "0.1.0"
+
+from sccopt.buildings import BuildingCluster, BuildingParameters  # noqa: E402
+from sccopt.control import ComfortSchedule, Controller, Thermostat  # noqa: E402
+from sccopt.errors import SccoptError, SccoptInputError  # noqa: E402
+from sccopt.results import Results, load_results, write_results  # noqa: E402
+from sccopt.scenario import build_scenario, load_problem, run_scenario  # noqa: E402
+
+
+def run(spec, weather_file=None, progress=None) -> Results:
+    """Build the scenario of a :class:`~sccopt.scenario.ProblemSpec` and run every controller."""
+    return run_scenario(build_scenario(spec, weather_file), progress=progress)
+
+
+__all__ = [
+    "BuildingCluster", "BuildingParameters", "ComfortSchedule", "Controller", "Results",
+    "SccoptError", "SccoptInputError", "Thermostat", "build_scenario", "load_problem",
+    "load_results", "run", "run_scenario", "write_results", "__version__",
+]

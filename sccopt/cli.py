@@ -1,0 +1,97 @@
+"""The ``sccopt`` command: run a problem, report and plot its results.
+
+Bad input exits with status 2 and a one-line message; ``--debug`` shows the traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from sccopt.errors import SccoptError
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="sccopt", description="Model, simulate and control smart and connected communities."
+    )
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    run = sub.add_parser("run", help="simulate a problem file (default: the built-in problem)",
+                         description="Simulate every controller of a problem file and write an HDF5 results file.")
+    run.add_argument("problem", nargs="?", help="problem file (TOML); omitted: the built-in default problem")
+    run.add_argument("-o", "--output", help="results file (default: NAME.h5 in the current directory)")
+    run.add_argument("--weather", help="weather file (EPW, TMY3 .csv, TMY2 .tm2) replacing the problem's")
+    run.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    run.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+
+    report = sub.add_parser("report", help="print per-controller, per-day figures of a results file",
+                            description="Energy, savings, DI, DII, discomfort K·h and peak per controller and day.")
+    report.add_argument("results", help="results file written by 'sccopt run'")
+    report.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
+    report.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+
+    plot = sub.add_parser("plot", help="draw PNG figures of a results file",
+                          description="Zone temperatures with comfort bounds and the community load profile.")
+    plot.add_argument("results", help="results file written by 'sccopt run'")
+    plot.add_argument("-o", "--output-dir", default=".", help="directory for the PNG files (default: .)")
+    plot.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+    return parser
+
+
+def _run(args) -> int:
+    import sccopt
+    from sccopt.results import check_output_path
+
+    spec = sccopt.load_problem(args.problem)
+    output = check_output_path(args.output or f"{spec.name}.h5")
+    results = sccopt.run(spec, weather_file=args.weather, progress=False if args.quiet else None)
+    sccopt.write_results(output, results)
+    if not args.quiet:
+        from sccopt.report import format_summary, summarize
+
+        print(format_summary(summarize(results)))
+        print(f"\nresults written to {output}")
+    return 0
+
+
+def _report(args) -> int:
+    from sccopt.report import format_summary, summarize
+    from sccopt.results import load_results
+
+    summary = summarize(load_results(args.results))
+    print(json.dumps(summary, indent=2) if args.json else format_summary(summary))
+    return 0
+
+
+def _plot(args) -> int:
+    from sccopt.plots import plot_all
+    from sccopt.results import load_results
+
+    for path in plot_all(load_results(args.results), Path(args.output_dir)):
+        print(path)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``sccopt`` command; returns the exit status."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    handler = {"run": _run, "report": _report, "plot": _plot}[args.command]
+    try:
+        return handler(args)
+    except SccoptError as exc:
+        if args.debug:
+            raise
+        print(f"sccopt {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"sccopt {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,120 @@
+"""Per-controller, per-day figures of a run (energy, savings, comfort, peak) as dict or text."""
+
+from __future__ import annotations
+
+from datetime import timedelta
+
+import numpy as np
+
+from sccopt import metrics
+from sccopt.results import Results
+
+#: Averaging window of the reported demand peak (a utility's 15-min demand), s.
+DEMAND_WINDOW = 900.0
+
+
+def summarize(results: Results) -> dict:
+    """Every controller's figures per day and over the whole run, JSON-ready.
+
+    Per day: ``energy_kwh`` (community HVAC electric energy), ``savings_kwh`` and
+    ``savings_percent`` against the baseline (Eq. 11, positive = saves), ``di_c`` (Eq. 12),
+    ``mean_abs_deviation_c``, ``dii_c`` (Eq. 13), ``discomfort_kh`` (mean over buildings of
+    the per-zone K·h), ``max_abs_deviation_occupied_c``, ``peak_kw`` (plant step),
+    ``peak_15min_kw`` and ``load_factor``.
+    """
+    step = results.plant_step
+    baseline = results.attributes.get("baseline") or None
+    if baseline not in results.runs:
+        baseline = None
+    days = metrics.day_slices(results.time, step=step)
+    out = {
+        "problem": results.attributes.get("problem_name"),
+        "start": results.attributes.get("start"),
+        "n_buildings": int(results.cluster.n_buildings),
+        "baseline": baseline,
+        "controllers": {},
+    }
+    per_day_energy = {name: [metrics.electric_energy_kwh(run.electric_power[d.indices], step) for d in days]
+                      for name, run in results.runs.items()}
+    for name, run in results.runs.items():
+        rows = [_period(results, run, d.indices, step, baseline, per_day_energy, i) for i, d in enumerate(days)]
+        for row, d in zip(rows, days, strict=True):
+            row["day"] = d.day
+            row["date"] = (results.start + timedelta(days=d.day)).date().isoformat()
+            row["complete"] = bool(d.complete)
+        whole = _period(results, run, slice(None), step, baseline,
+                        {k: [sum(v)] for k, v in per_day_energy.items()}, 0)
+        whole["wall_time_s"] = float(run.wall_time)
+        out["controllers"][name] = {"days": rows, "total": whole}
+    return out
+
+
+def _period(results, run, window, step, baseline, energies, i) -> dict:
+    comfort = results.comfort
+    zone = run.zone_temperature[window]
+    energy = energies[run.name][i]
+    row = {
+        "energy_kwh": float(energy),
+        "savings_kwh": None,
+        "savings_percent": None,
+        "di_c": metrics.discomfort_index(zone, comfort.setpoint[window]),
+        "mean_abs_deviation_c": metrics.mean_absolute_deviation(zone, comfort.setpoint[window]),
+        "dii_c": metrics.discomfort_index_ii(zone, comfort.lower[window], comfort.upper[window]),
+        "discomfort_kh": float(np.mean(
+            metrics.thermal_discomfort_kh(zone, comfort.lower[window], comfort.upper[window], step))),
+        "max_abs_deviation_occupied_c": None,
+        "peak_kw": metrics.peak_demand_kw(run.electric_power[window], step),
+        "peak_15min_kw": metrics.peak_demand_kw(run.electric_power[window], step, window=DEMAND_WINDOW),
+        "load_factor": _load_factor(run.electric_power[window], step),
+    }
+    occupied = np.asarray(comfort.occupied[window], dtype=bool)
+    if occupied.any():
+        row["max_abs_deviation_occupied_c"] = metrics.max_abs_deviation(zone, comfort.setpoint[window], occupied)
+    if baseline is not None and energies[baseline][i] > 0:
+        row["savings_kwh"], row["savings_percent"] = metrics.savings(energy, energies[baseline][i])
+    return row
+
+
+def _load_factor(power, step) -> float | None:
+    if not np.any(np.asarray(power) > 0):
+        return None
+    return metrics.load_factor(power, step)
+
+
+_COLUMNS = [
+    ("date", "date", "{}"),
+    ("energy_kwh", "energy kWh", "{:.1f}"),
+    ("savings_kwh", "saved kWh", "{:.2f}"),
+    ("savings_percent", "saved %", "{:.2f}"),
+    ("di_c", "DI °C", "{:.3f}"),
+    ("dii_c", "DII °C", "{:.3f}"),
+    ("discomfort_kh", "K·h", "{:.2f}"),
+    ("max_abs_deviation_occupied_c", "max|dT| occ °C", "{:.2f}"),
+    ("peak_kw", "peak kW", "{:.1f}"),
+    ("peak_15min_kw", "peak15 kW", "{:.1f}"),
+]
+
+
+def format_summary(summary: dict) -> str:
+    """Plain-text tables, one per controller, a row per day and one for the whole run."""
+    lines = [f"problem {summary['problem']}: {summary['n_buildings']} building(s) from {summary['start']}; "
+             f"savings against {summary['baseline'] or '(no baseline)'}"]
+    for name, data in summary["controllers"].items():
+        lines.append("")
+        lines.append(f"[{name}]")
+        rows = [[_cell(r, key, fmt) + ("" if key != "date" or r["complete"] else "*") for key, _, fmt in _COLUMNS]
+                for r in data["days"]]
+        total = data["total"]
+        rows.append(["all days"] + [_cell(total, key, fmt) for key, _, fmt in _COLUMNS[1:]])
+        header = [title for _, title, _ in _COLUMNS]
+        widths = [max(len(header[j]), *(len(r[j]) for r in rows)) for j in range(len(header))]
+        lines.append("  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True)))
+        lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    if any(not r["complete"] for d in summary["controllers"].values() for r in d["days"]):
+        lines.append("\n* partial day")
+    return "\n".join(lines)
+
+
+def _cell(row: dict, key: str, fmt: str) -> str:
+    value = row.get(key)
+    return "-" if value is None else fmt.format(value)

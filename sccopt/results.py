@@ -1,0 +1,177 @@
+"""Results of a run in one HDF5 file (schema: docs/results.md), written atomically."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from sccopt.buildings import BuildingCluster
+from sccopt.control.comfort import ComfortBounds
+from sccopt.disturbances.spec import Disturbances
+from sccopt.errors import SccoptInputError
+from sccopt.sim.closed_loop import ControllerRun
+
+SCHEMA = "sccopt-results/1"
+
+_DISTURBANCE_UNITS = {
+    "ambient_temperature": "degC",
+    "solar_gain": "W",
+    "internal_gain": "W",
+    "misc_electric_power": "W",
+    "occupancy": "1",
+}
+_RUN_UNITS = {
+    "zone_temperature": "degC",
+    "wall_temperature": "degC",
+    "cooling_power": "W",
+    "electric_power": "W",
+    "final_state": "degC",
+}
+_BUILDING_UNITS = {
+    "r1": "K/W", "r2": "K/W", "r_win": "K/W", "c_wall": "J/K", "c_zone": "J/K",
+    "cooling_capacity": "W", "cop": "1", "floor_area": "m2",
+}
+
+
+@dataclass
+class Results:
+    """A run read back from HDF5.
+
+    Attributes
+    ----------
+    attributes : root attributes (sccopt_version, problem_name, problem_toml, start, ...)
+    time : (T,) s from ``attributes['start']`` (local standard time of the weather site)
+    comfort, disturbances, cluster : the scenario's series and buildings
+    runs : controller name → its :class:`~sccopt.sim.closed_loop.ControllerRun`
+    """
+
+    attributes: dict
+    time: np.ndarray
+    comfort: ComfortBounds
+    disturbances: Disturbances
+    cluster: BuildingCluster
+    runs: dict[str, ControllerRun] = field(default_factory=dict)
+
+    @property
+    def start(self) -> datetime:
+        """The scenario start, local standard time (naive datetime)."""
+        return datetime.fromisoformat(self.attributes["start"])
+
+    @property
+    def plant_step(self) -> float:
+        """Plant step, s."""
+        return float(self.attributes["plant_step_s"])
+
+
+def check_output_path(path: str | Path) -> Path:
+    """Return ``path`` as a Path if its directory exists, else raise naming it."""
+    path = Path(path)
+    if not path.parent.resolve().is_dir():
+        raise SccoptInputError(
+            f"output = {str(path)!r}: directory {str(path.parent)!r} does not exist; "
+            "create it or choose an existing directory"
+        )
+    return path
+
+
+def write_results(path: str | Path, results: Results) -> Path:
+    """Write ``results`` to ``path``: to a temporary file first, renamed when complete.
+
+    An interrupted or failed write leaves no file under ``path`` (and removes its temporary).
+    """
+    path = check_output_path(path)
+    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(descriptor)
+    try:
+        with h5py.File(temporary, "w") as f:
+            _write(f, results)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _write(f: h5py.File, r: Results) -> None:
+    for key, value in r.attributes.items():
+        f.attrs[key] = value
+    f.attrs["schema"] = SCHEMA
+    f.attrs["created_utc"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    _dataset(f, "time", r.time, "s", description="seconds from the start attribute")
+    comfort = f.create_group("comfort")
+    for name in ("setpoint", "lower", "upper"):
+        _dataset(comfort, name, getattr(r.comfort, name), "degC")
+    _dataset(comfort, "occupied", np.asarray(r.comfort.occupied, dtype=bool), "1")
+    dist = f.create_group("disturbances")
+    for name, unit in _DISTURBANCE_UNITS.items():
+        _dataset(dist, name, getattr(r.disturbances, name), unit)
+    buildings = f.create_group("buildings")
+    for name, unit in _BUILDING_UNITS.items():
+        _dataset(buildings, name, getattr(r.cluster, name), unit)
+    buildings.create_dataset("names", data=np.array(r.cluster.names, dtype=object), dtype=h5py.string_dtype())
+    buildings.create_dataset("archetypes", data=np.array(r.cluster.archetypes, dtype=object),
+                             dtype=h5py.string_dtype())
+    controllers = f.create_group("controllers")
+    for name, run in r.runs.items():
+        g = controllers.create_group(name)
+        g.attrs["control_step_s"] = run.control_step
+        g.attrs["wall_time_s"] = run.wall_time
+        for field_name, unit in _RUN_UNITS.items():
+            _dataset(g, field_name, getattr(run, field_name), unit)
+        diag = g.create_group("diagnostics")
+        for key, values in run.diagnostics.items():
+            diag.create_dataset(key, data=np.asarray(values))
+
+
+def _dataset(group: h5py.Group, name: str, data, units: str, description: str | None = None) -> None:
+    data = np.asarray(data)
+    options = {"compression": "gzip", "compression_opts": 4, "shuffle": True} if data.size > 4096 else {}
+    d = group.create_dataset(name, data=data, **options)
+    d.attrs["units"] = units
+    if description:
+        d.attrs["description"] = description
+
+
+def load_results(path: str | Path) -> Results:
+    """Read a results file written by :func:`write_results`."""
+    path = Path(path)
+    if not path.is_file():
+        raise SccoptInputError(f"results file {str(path)!r} does not exist")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        raise SccoptInputError(f"results file {str(path)!r} is not a readable HDF5 file ({exc})") from None
+    with f:
+        if f.attrs.get("schema") != SCHEMA:
+            raise SccoptInputError(
+                f"results file {str(path)!r} has schema {f.attrs.get('schema')!r}; {SCHEMA!r} is required"
+            )
+        attributes = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in f.attrs.items()}
+        time = f["time"][()]
+        c = f["comfort"]
+        comfort = ComfortBounds(c["setpoint"][()], c["lower"][()], c["upper"][()], c["occupied"][()].astype(bool))
+        d = f["disturbances"]
+        disturbances = Disturbances(time=time, **{k: d[k][()] for k in _DISTURBANCE_UNITS})
+        b = f["buildings"]
+        cluster = BuildingCluster(
+            **{k: b[k][()] for k in _BUILDING_UNITS},
+            names=tuple(s.decode() if isinstance(s, bytes) else s for s in b["names"][()]),
+            archetypes=tuple(s.decode() if isinstance(s, bytes) else s for s in b["archetypes"][()]),
+        )
+        runs = {}
+        for name, g in f["controllers"].items():
+            runs[name] = ControllerRun(
+                name=name,
+                time=time,
+                control_step=float(g.attrs["control_step_s"]),
+                wall_time=float(g.attrs["wall_time_s"]),
+                diagnostics={k: v[()] for k, v in g["diagnostics"].items()},
+                **{k: g[k][()] for k in _RUN_UNITS},
+            )
+    return Results(attributes, time, comfort, disturbances, cluster, runs)

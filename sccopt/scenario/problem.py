@@ -1,0 +1,221 @@
+"""Problem files: the TOML schema, its validation, and the typed :class:`ProblemSpec`.
+
+Every key is listed in :data:`SECTIONS` with its type, range, default and a line of
+documentation; problems/README.md documents the same keys (a test keeps the two in step).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from datetime import datetime
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from sccopt.control.comfort import WEEKDAY_NAMES
+from sccopt.errors import ProblemFileError
+from sccopt.scenario.schema import REQUIRED, Key, validate_table
+
+DEFAULT_PROBLEM = "default.toml"
+CONTROLLER_TYPES = ("thermostat",)
+
+
+def _iso_datetime(value: str) -> str | None:
+    try:
+        datetime.fromisoformat(value)
+    except ValueError:
+        return "an ISO date or date-time such as '2013-07-08' or '2013-07-08T06:00' is required"
+    return None
+
+
+def _clock(value: str) -> str | None:
+    try:
+        hours, minutes = value.split(":")
+        h, m = int(hours), int(minutes)
+    except ValueError:
+        return "a time of day 'HH:MM' is required"
+    if not (0 <= h <= 24 and 0 <= m < 60 and h * 60 + m <= 24 * 60):
+        return "a time of day from '00:00' to '24:00' is required"
+    return None
+
+
+def clock_hours(value: str) -> float:
+    """'07:30' → 7.5 hours."""
+    hours, minutes = value.split(":")
+    return int(hours) + int(minutes) / 60.0
+
+
+TOP = {
+    "name": Key("str", doc="problem name; labels results and the default output file"),
+    "description": Key("str", default="", doc="free text"),
+    "period": Key("table", doc="[period] table"),
+    "weather": Key("table", doc="[weather] table"),
+    "buildings": Key("table", doc="[buildings] table"),
+    "schedule": Key("table", default={}, doc="[schedule] table"),
+    "simulation": Key("table", default={}, doc="[simulation] table"),
+    "forecast": Key("table", default={}, doc="[forecast] table"),
+    "controller": Key("list[table]", doc="[[controller]] tables, one per controller"),
+    "report": Key("table", default={}, doc="[report] table"),
+}
+
+SECTIONS: dict[str, dict[str, Key]] = {
+    "period": {
+        "start": Key("str", check=_iso_datetime,
+                     doc="start, local standard time of the weather site (ISO date or date-time)"),
+        "days": Key("float", positive=True, high=366, doc="simulated length, days"),
+        "warmup_days": Key("float", default=2.0, low=0, high=30,
+                           doc="thermostat spin-up before the start; its end state is every "
+                               "controller's initial state, days"),
+    },
+    "weather": {
+        "file": Key("str", doc="EPW, TMY3 (.csv) or TMY2 (.tm2) file; relative to the problem file, "
+                              "or 'pvlib:NAME' for a file shipped in pvlib's data folder"),
+        "albedo": Key("float", default=0.2, low=0, high=1, doc="ground reflectance, dimensionless"),
+    },
+    "buildings": {
+        "seed": Key("int", default=0, low=0, doc="seed of the population's random draws"),
+        "group": Key("list[table]", doc="[[buildings.group]] tables, one per archetype group"),
+    },
+    "buildings.group": {
+        "archetype": Key("str", doc="archetype name: small_office, medium_office, large_office"),
+        "count": Key("int", low=1, high=100_000, doc="number of buildings in the group"),
+        "randomize": Key("bool", default=True,
+                         doc="draw sizes, envelopes, gains and schedules at random (false: nominal)"),
+        "floor_area_m2": Key("float", default=None, positive=True,
+                             doc="fix the nominal floor area, m² (randomised around it if randomize)"),
+        "peak_hvac_electric_kw": Key("float", default=None, positive=True,
+                                     doc="set the HVAC electric power at full capacity, kW "
+                                         "(cooling capacity = this × COP)"),
+    },
+    "schedule": {
+        "occupied_start": Key("str", default="07:00", check=_clock, doc="start of occupied hours, HH:MM"),
+        "occupied_end": Key("str", default="19:00", check=_clock, doc="end of occupied hours, HH:MM"),
+        "occupied_days": Key("list[str]", default=["mon", "tue", "wed", "thu", "fri"],
+                             choices=WEEKDAY_NAMES, doc="days with occupied hours"),
+        "occupied_setpoint_c": Key("float", default=22.22, low=10, high=35, doc="occupied set point, °C"),
+        "occupied_deadband_c": Key("float", default=1.11, positive=True, high=10,
+                                   doc="full width of the occupied band, °C"),
+        "unoccupied_setpoint_c": Key("float", default=23.88, low=10, high=35,
+                                     doc="night set-back set point, °C"),
+        "unoccupied_deadband_c": Key("float", default=2.22, positive=True, high=10,
+                                     doc="full width of the night band, °C"),
+    },
+    "simulation": {
+        "plant_step_s": Key("float", default=60.0, positive=True, high=3600,
+                            doc="plant (simulation) step, s; divides 86,400"),
+    },
+    "forecast": {
+        "noise": Key("bool", default=False, doc="add seeded Gaussian errors to forecasts"),
+        "ambient_std_c": Key("float", default=0.5, low=0, doc="ambient-temperature error at 1 h lead, °C"),
+        "gain_relative_std": Key("float", default=0.1, low=0,
+                                 doc="relative error of solar and internal gains at 1 h lead"),
+        "seed": Key("int", default=0, low=0, doc="seed of the forecast errors"),
+    },
+    "controller": {
+        "name": Key("str", doc="label in results and reports (letters, digits, _ and -)"),
+        "type": Key("str", choices=CONTROLLER_TYPES, doc="controller type"),
+        "step_s": Key("float", default=None, positive=True,
+                      doc="control period, s (default: the plant step for the thermostat)"),
+    },
+    "report": {
+        "baseline": Key("str", default=None, doc="controller the savings are measured against "
+                                                 "(default: the first thermostat)"),
+    },
+}
+
+
+@dataclass(frozen=True)
+class ProblemSpec:
+    """A validated problem file: one plain dict per section, defaults filled in.
+
+    Attributes
+    ----------
+    name, description : str
+    period, weather, buildings, schedule, simulation, forecast, report : dict
+    groups : list of dicts (``[[buildings.group]]``)
+    controllers : list of dicts (``[[controller]]``)
+    text : the problem file's text, stored with the results
+    base_dir : the problem file's folder; relative paths resolve from it
+    """
+
+    name: str
+    description: str
+    period: dict[str, Any]
+    weather: dict[str, Any]
+    buildings: dict[str, Any]
+    groups: list[dict[str, Any]]
+    schedule: dict[str, Any]
+    simulation: dict[str, Any]
+    forecast: dict[str, Any]
+    controllers: list[dict[str, Any]]
+    report: dict[str, Any]
+    text: str
+    base_dir: Path | None
+
+    @property
+    def start(self) -> datetime:
+        """Scenario start, local standard time (naive)."""
+        return datetime.fromisoformat(self.period["start"])
+
+
+def load_problem(path: str | Path | None = None) -> ProblemSpec:
+    """Read and validate a problem file; ``None`` loads the built-in default problem."""
+    if path is None:
+        text = resources.files("sccopt.scenario").joinpath(DEFAULT_PROBLEM).read_text()
+        return parse_problem(text, base_dir=None)
+    path = Path(path)
+    if not path.is_file():
+        raise ProblemFileError(f"problem file {str(path)!r} does not exist")
+    return parse_problem(path.read_text(), base_dir=path.resolve().parent)
+
+
+def parse_problem(text: str, base_dir: Path | None = None) -> ProblemSpec:
+    """Validate the TOML ``text`` of a problem file."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ProblemFileError(f"problem file is not valid TOML: {exc}") from None
+    top = validate_table(data, TOP, "")
+    sections = {s: validate_table(top[s], SECTIONS[s], s) for s in SECTIONS if "." not in s and s != "controller"}
+    groups = [validate_table(g, SECTIONS["buildings.group"], f"buildings.group[{i}]")
+              for i, g in enumerate(sections["buildings"]["group"])]
+    controllers = [validate_table(c, SECTIONS["controller"], f"controller[{i}]")
+                   for i, c in enumerate(top["controller"])]
+    _check_controllers(controllers, sections["report"])
+    plant_step = sections["simulation"]["plant_step_s"]
+    if abs(86400.0 / plant_step - round(86400.0 / plant_step)) > 1e-9:
+        raise ProblemFileError(f"simulation.plant_step_s = {plant_step} does not divide a day (86400 s)")
+    if clock_hours(sections["schedule"]["occupied_start"]) >= clock_hours(sections["schedule"]["occupied_end"]):
+        raise ProblemFileError(
+            f"schedule.occupied_start = {sections['schedule']['occupied_start']!r} is not before "
+            f"schedule.occupied_end = {sections['schedule']['occupied_end']!r}"
+        )
+    return ProblemSpec(
+        name=top["name"], description=top["description"], groups=groups, controllers=controllers,
+        text=text, base_dir=base_dir, **sections,
+    )
+
+
+def _check_controllers(controllers: list[dict], report: dict) -> None:
+    names = [c["name"] for c in controllers]
+    for name in names:
+        if not name or not all(ch.isalnum() or ch in "_-" for ch in name):
+            raise ProblemFileError(f"controller.name = {name!r} is not allowed; letters, digits, _ and - only")
+    duplicates = sorted({n for n in names if names.count(n) > 1})
+    if duplicates:
+        raise ProblemFileError(f"controller.name = {duplicates[0]!r} is used twice; names must be unique")
+    baseline = report["baseline"]
+    if baseline is not None and baseline not in names:
+        raise ProblemFileError(f"report.baseline = {baseline!r} is not a controller; allowed: {', '.join(names)}")
+
+
+def documented_keys() -> list[str]:
+    """Every key's full name, e.g. ``period.start``, for the documentation test."""
+    out = [k for k, v in TOP.items() if v.kind not in ("table", "list[table]")]
+    for section, keys in SECTIONS.items():
+        out += [f"{section}.{k}" for k in keys]
+    return out
+
+
+__all__ = ["REQUIRED", "ProblemSpec", "load_problem", "parse_problem", "documented_keys"]

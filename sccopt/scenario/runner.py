@@ -1,0 +1,195 @@
+"""From a validated problem file to results: build the scenario once, run each controller."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from datetime import datetime, timedelta
+from pathlib import Path
+
+import numpy as np
+
+from sccopt import __version__
+from sccopt.buildings import BuildingCluster
+from sccopt.buildings.population import Population, generate_population
+from sccopt.disturbances.spec import GainSpec
+from sccopt.control import ComfortBounds, ComfortSchedule, Controller, Thermostat
+from sccopt.disturbances import Weather, build_disturbances, read_weather, resolve_weather_path
+from sccopt.disturbances.spec import Disturbances
+from sccopt.errors import ProblemFileError
+from sccopt.results import Results
+from sccopt.scenario.problem import ProblemSpec, clock_hours
+from sccopt.sim import BuildingPlant, Forecaster, ForecastNoise, simulate
+
+#: Forecast series run this long past the simulated period, so horizons never fall off, s.
+FORECAST_TAIL = 86400.0
+
+
+@dataclass
+class Scenario:
+    """Everything a run needs, built once from a :class:`ProblemSpec`.
+
+    Attributes
+    ----------
+    spec : the validated problem file
+    weather : the weather file read
+    population : buildings (thermal cluster and gain inputs)
+    schedule : the thermostat schedule (comfort bounds)
+    plant_step : s
+    """
+
+    spec: ProblemSpec
+    weather: Weather
+    population: Population
+    schedule: ComfortSchedule
+    plant_step: float
+
+    @property
+    def cluster(self) -> BuildingCluster:
+        """The buildings' thermal parameters."""
+        return self.population.cluster
+
+    @property
+    def start(self) -> datetime:
+        """Start of the simulated period (after warm-up), local standard time."""
+        return self.spec.start
+
+    @property
+    def n_steps(self) -> int:
+        """Plant steps in the simulated period."""
+        return int(round(self.spec.period["days"] * 86400.0 / self.plant_step))
+
+
+def build_scenario(spec: ProblemSpec, weather_file: str | Path | None = None) -> Scenario:
+    """Read the weather, draw the population and set the schedule of ``spec``.
+
+    ``weather_file`` overrides the problem file's ``[weather] file`` (the CLI's ``--weather``).
+    """
+    source = str(weather_file) if weather_file is not None else spec.weather["file"]
+    base_dir = None if weather_file is not None else spec.base_dir
+    weather = read_weather(resolve_weather_path(source, base_dir))
+    rng = np.random.default_rng(spec.buildings["seed"])
+    groups = []
+    for group in spec.groups:
+        peak = group["peak_hvac_electric_kw"]
+        groups.append(
+            generate_population(
+                {group["archetype"]: group["count"]},
+                rng,
+                randomize=group["randomize"],
+                floor_area=group["floor_area_m2"],
+                peak_hvac_electric=None if peak is None else peak * 1e3,
+            )
+        )
+    s = spec.schedule
+    schedule = ComfortSchedule(
+        occupied_start=clock_hours(s["occupied_start"]),
+        occupied_end=clock_hours(s["occupied_end"]),
+        occupied_days=tuple(s["occupied_days"]),
+        occupied_setpoint=s["occupied_setpoint_c"],
+        occupied_deadband=s["occupied_deadband_c"],
+        unoccupied_setpoint=s["unoccupied_setpoint_c"],
+        unoccupied_deadband=s["unoccupied_deadband_c"],
+    )
+    return Scenario(spec, weather, _concatenate(groups), schedule, spec.simulation["plant_step_s"])
+
+
+def make_controller(config: dict) -> Controller:
+    """A controller from its ``[[controller]]`` table."""
+    if config["type"] == "thermostat":
+        return Thermostat(config["name"], step=config["step_s"])
+    raise ProblemFileError(f"controller.type = {config['type']!r} is not known")  # pragma: no cover
+
+
+def run_scenario(scenario: Scenario, progress: bool | None = None) -> Results:
+    """Spin up with the thermostat, then run every controller from the same initial state."""
+    spec, step = scenario.spec, scenario.plant_step
+    n_warm = int(round(spec.period["warmup_days"] * 86400.0 / step))
+    n_main = scenario.n_steps
+    n_tail = int(round(FORECAST_TAIL / step))
+    origin = scenario.start - timedelta(seconds=n_warm * step)
+    times = np.arange(n_warm + n_main + n_tail) * step
+    every = build_disturbances(scenario.weather, scenario.population.gains, origin, times,
+                               albedo=spec.weather["albedo"])
+    comfort_all = scenario.schedule.evaluate(origin, times)
+    warm, main = slice(0, n_warm), slice(n_warm, n_warm + n_main)
+    ahead = slice(n_warm, n_warm + n_main + n_tail)
+    cluster = scenario.cluster
+
+    first = comfort_all.setpoint[0]
+    state = np.full((cluster.n_buildings, 2), first)
+    if n_warm:
+        d_warm = _window(every, warm, 0.0)
+        c_warm = _comfort_window(comfort_all, warm)
+        warm_run = simulate(cluster, BuildingPlant(cluster, d_warm, step), Forecaster(d_warm, c_warm, step),
+                            Thermostat("warmup"), state, n_warm, progress=progress)
+        state = warm_run.final_state
+
+    d_main = _window(every, main, n_warm * step)
+    d_ahead = _window(every, ahead, n_warm * step)
+    c_ahead = _comfort_window(comfort_all, ahead)
+    noise = None
+    if spec.forecast["noise"]:
+        f = spec.forecast
+        noise = ForecastNoise(f["ambient_std_c"], f["gain_relative_std"], f["seed"])
+    plant = BuildingPlant(cluster, d_main, step)
+    runs = {}
+    for config in spec.controllers:
+        controller = make_controller(config)
+        forecaster = Forecaster(d_ahead, c_ahead, step, noise)
+        runs[controller.name] = simulate(cluster, plant, forecaster, controller, state, n_main, progress=progress)
+
+    baseline = spec.report["baseline"] or next(
+        (c["name"] for c in spec.controllers if c["type"] == "thermostat"), "")
+    site = scenario.weather.site
+    attributes = {
+        "sccopt_version": __version__,
+        "problem_name": spec.name,
+        "problem_toml": spec.text,
+        "start": scenario.start.isoformat(),
+        "plant_step_s": step,
+        "days": float(spec.period["days"]),
+        "baseline": baseline,
+        "weather_source": str(scenario.weather.source),
+        "site_name": site.name,
+        "site_latitude_deg": site.latitude,
+        "site_longitude_deg": site.longitude,
+        "site_utc_offset_h": site.utc_offset_hours,
+        "n_buildings": cluster.n_buildings,
+    }
+    return Results(attributes, d_main.time, _comfort_window(comfort_all, main), d_main, cluster, runs)
+
+
+def _window(d: Disturbances, window: slice, offset: float) -> Disturbances:
+    return replace(
+        d,
+        time=d.time[window] - offset,
+        ambient_temperature=d.ambient_temperature[window],
+        solar_gain=d.solar_gain[window],
+        internal_gain=d.internal_gain[window],
+        misc_electric_power=d.misc_electric_power[window],
+        occupancy=d.occupancy[window],
+    )
+
+
+def _comfort_window(c: ComfortBounds, window: slice) -> ComfortBounds:
+    return ComfortBounds(c.setpoint[window], c.lower[window], c.upper[window], c.occupied[window])
+
+
+def _concatenate(groups: list[Population]) -> Population:
+    """One population from several groups; names get a group suffix where groups share them."""
+    if len(groups) == 1:
+        return groups[0]
+    names = [name for g in groups for name in g.cluster.names]
+    if len(set(names)) != len(names):
+        names = [f"{name}_g{i}" for i, g in enumerate(groups) for name in g.cluster.names]
+    cat = lambda obj, field: np.concatenate([getattr(getattr(g, obj), field) for g in groups])  # noqa: E731
+    cluster = BuildingCluster(
+        **{f: cat("cluster", f) for f in ("r1", "r2", "r_win", "c_wall", "c_zone", "cooling_capacity",
+                                          "cop", "floor_area")},
+        names=tuple(names),
+        archetypes=tuple(a for g in groups for a in g.cluster.archetypes),
+    )
+    gains = GainSpec(**{f: cat("gains", f) for f in GainSpec.__dataclass_fields__})
+    parameters = {k: np.concatenate([g.parameters[k] for g in groups]) for k in groups[0].parameters}
+    design = np.concatenate([g.design_cooling_load for g in groups])
+    return Population(cluster, gains, design, parameters)
