@@ -11,6 +11,9 @@ from sccopt.results import Results
 
 #: Averaging window of the reported demand peak (a utility's 15-min demand), s.
 DEMAND_WINDOW = 900.0
+#: Time allowed after the start of each occupied period to pull down from the night set-back
+#: before the occupied-hours deviation is counted, s.
+RECOVERY = 1800.0
 
 
 def summarize(results: Results) -> dict:
@@ -67,12 +70,26 @@ def _period(results, run, window, step, baseline, energies, i) -> dict:
         "peak_15min_kw": metrics.peak_demand_kw(run.electric_power[window], step, window=DEMAND_WINDOW),
         "load_factor": _load_factor(run.electric_power[window], step),
     }
-    occupied = np.asarray(comfort.occupied[window], dtype=bool)
-    if occupied.any():
-        row["max_abs_deviation_occupied_c"] = metrics.max_abs_deviation(zone, comfort.setpoint[window], occupied)
+    settled = _settled_occupied(comfort.occupied, step)[window]
+    row["occupied_within_0p6_percent"] = None
+    if settled.any():
+        setpoint = comfort.setpoint[window]
+        row["max_abs_deviation_occupied_c"] = metrics.max_abs_deviation(zone, setpoint, settled)
+        inside = np.abs(zone - setpoint[:, None]) <= 0.6
+        row["occupied_within_0p6_percent"] = float(100.0 * inside[settled].mean())
     if baseline is not None and energies[baseline][i] > 0:
         row["savings_kwh"], row["savings_percent"] = metrics.savings(energy, energies[baseline][i])
     return row
+
+
+def _settled_occupied(occupied: np.ndarray, step: float) -> np.ndarray:
+    """Occupied steps at least :data:`RECOVERY` after their occupied period started."""
+    occupied = np.asarray(occupied, dtype=bool)
+    index = np.arange(occupied.size)
+    is_start = occupied & ~np.r_[False, occupied[:-1]]
+    last_start = np.maximum.accumulate(np.where(is_start, index, -1))
+    since = np.where(last_start >= 0, (index - last_start) * step, np.inf)
+    return occupied & (since >= RECOVERY)
 
 
 def _load_factor(power, step) -> float | None:
@@ -90,6 +107,7 @@ _COLUMNS = [
     ("dii_c", "DII °C", "{:.3f}"),
     ("discomfort_kh", "K·h", "{:.2f}"),
     ("max_abs_deviation_occupied_c", "max|dT| occ °C", "{:.2f}"),
+    ("occupied_within_0p6_percent", "occ ±0.6 %", "{:.1f}"),
     ("peak_kw", "peak kW", "{:.1f}"),
     ("peak_15min_kw", "peak15 kW", "{:.1f}"),
 ]

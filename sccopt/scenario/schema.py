@@ -76,14 +76,14 @@ def _check_value(full: str, value: Any, key: Key) -> Any:
         ok = isinstance(value, int) if kind == "int" else isinstance(value, (int, float))
         if isinstance(value, bool) or not ok:
             raise ProblemFileError(f"{full} = {value!r} is not {'an integer' if kind == 'int' else 'a number'}")
-        if kind == "float":
-            value = float(value)
-            if not math.isfinite(value):
-                raise ProblemFileError(f"{full} = {value!r} is not finite")
+        if kind == "float" and not math.isfinite(value):
+            raise ProblemFileError(f"{full} = {value!r} is not finite")
         if key.positive and value <= 0:
             raise ProblemFileError(f"{full} = {value!r} is not allowed; a value > 0 is required")
         if (key.low is not None and value < key.low) or (key.high is not None and value > key.high):
             raise ProblemFileError(f"{full} = {value!r} is out of range; allowed: {key.low} to {key.high}")
+        if kind == "float":
+            value = float(value)
     elif kind == "str":
         if not isinstance(value, str):
             raise ProblemFileError(f"{full} = {value!r} is not a string")

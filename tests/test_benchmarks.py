@@ -1,0 +1,19 @@
+"""Smoke runs of the benchmark scripts, so that they cannot rot (no timing asserts)."""
+
+import importlib.util
+from pathlib import Path
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_simulate_population_smoke(capsys):
+    _load("simulate_population").main(["--buildings", "20", "--days", "0.1", "--repeat", "1"])
+    out = capsys.readouterr().out
+    assert "ns per building-step" in out and "ratio closed loop / bare loop" in out
