@@ -44,9 +44,9 @@ def main(argv=None) -> None:
     n_steps = int(args.days * 86400 / step)
     start = datetime(2013, 7, 8)
     t0 = time.perf_counter()
-    population = generate_population(
-        {"small_office": args.buildings // 2, "medium_office": args.buildings - args.buildings // 2 - args.buildings // 10,
-         "large_office": args.buildings // 10}, seed=1)
+    n_small, n_large = args.buildings // 2, args.buildings // 10
+    counts = {"small_office": n_small, "medium_office": args.buildings - n_small - n_large, "large_office": n_large}
+    population = generate_population(counts, seed=1)
     t_population = time.perf_counter() - t0
     weather = read_weather(resolve_weather_path("pvlib:723170TYA.CSV"))
     t0 = time.perf_counter()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import tempfile
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import h5py
@@ -102,7 +102,7 @@ def _write(f: h5py.File, r: Results) -> None:
     for key, value in r.attributes.items():
         f.attrs[key] = value
     f.attrs["schema"] = SCHEMA
-    f.attrs["created_utc"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    f.attrs["created_utc"] = datetime.now(UTC).isoformat(timespec="seconds")
     _dataset(f, "time", r.time, "s", description="seconds from the start attribute")
     comfort = f.create_group("comfort")
     for name in ("setpoint", "lower", "upper"):

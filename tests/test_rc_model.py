@@ -5,8 +5,7 @@ import pytest
 import scipy.linalg
 from scipy.integrate import simpson
 
-from sccopt.buildings import BuildingCluster, BuildingParameters
-from sccopt.buildings import rc_model
+from sccopt.buildings import BuildingCluster, BuildingParameters, rc_model
 from sccopt.errors import SccoptInputError
 
 

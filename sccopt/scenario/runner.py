@@ -11,10 +11,9 @@ import numpy as np
 from sccopt import __version__
 from sccopt.buildings import BuildingCluster
 from sccopt.buildings.population import Population, generate_population
-from sccopt.disturbances.spec import GainSpec
 from sccopt.control import ComfortBounds, ComfortSchedule, Controller, Thermostat
 from sccopt.disturbances import Weather, build_disturbances, read_weather, resolve_weather_path
-from sccopt.disturbances.spec import Disturbances
+from sccopt.disturbances.spec import Disturbances, GainSpec
 from sccopt.errors import ProblemFileError
 from sccopt.results import Results
 from sccopt.scenario.problem import ProblemSpec, clock_hours
