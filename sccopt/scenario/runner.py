@@ -10,10 +10,10 @@ import numpy as np
 
 from sccopt import __version__
 from sccopt.buildings import BuildingCluster
-from sccopt.buildings.population import Population, generate_population
+from sccopt.buildings.population import Population, concatenate_populations, generate_population
 from sccopt.control import ComfortBounds, ComfortSchedule, Controller, Thermostat
 from sccopt.disturbances import Weather, build_disturbances, read_weather, resolve_weather_path
-from sccopt.disturbances.spec import Disturbances, GainSpec
+from sccopt.disturbances.spec import Disturbances
 from sccopt.errors import ProblemFileError
 from sccopt.results import Results
 from sccopt.scenario.problem import ProblemSpec, clock_hours
@@ -89,7 +89,7 @@ def build_scenario(spec: ProblemSpec, weather_file: str | Path | None = None) ->
         unoccupied_setpoint=s["unoccupied_setpoint_c"],
         unoccupied_deadband=s["unoccupied_deadband_c"],
     )
-    return Scenario(spec, weather, _concatenate(groups), schedule, spec.simulation["plant_step_s"])
+    return Scenario(spec, weather, concatenate_populations(groups), schedule, spec.simulation["plant_step_s"])
 
 
 def make_controller(config: dict) -> Controller:
@@ -173,22 +173,3 @@ def _window(d: Disturbances, window: slice, offset: float) -> Disturbances:
 def _comfort_window(c: ComfortBounds, window: slice) -> ComfortBounds:
     return ComfortBounds(c.setpoint[window], c.lower[window], c.upper[window], c.occupied[window])
 
-
-def _concatenate(groups: list[Population]) -> Population:
-    """One population from several groups; names get a group suffix where groups share them."""
-    if len(groups) == 1:
-        return groups[0]
-    names = [name for g in groups for name in g.cluster.names]
-    if len(set(names)) != len(names):
-        names = [f"{name}_g{i}" for i, g in enumerate(groups) for name in g.cluster.names]
-    cat = lambda obj, field: np.concatenate([getattr(getattr(g, obj), field) for g in groups])  # noqa: E731
-    cluster = BuildingCluster(
-        **{f: cat("cluster", f) for f in ("r1", "r2", "r_win", "c_wall", "c_zone", "cooling_capacity",
-                                          "cop", "floor_area")},
-        names=tuple(names),
-        archetypes=tuple(a for g in groups for a in g.cluster.archetypes),
-    )
-    gains = GainSpec(**{f: cat("gains", f) for f in GainSpec.__dataclass_fields__})
-    parameters = {k: np.concatenate([g.parameters[k] for g in groups]) for k in groups[0].parameters}
-    design = np.concatenate([g.design_cooling_load for g in groups])
-    return Population(cluster, gains, design, parameters)
