@@ -91,11 +91,18 @@ def write_results(path: str | Path, results: Results) -> Path:
     try:
         with h5py.File(temporary, "w") as f:
             _write(f, results)
+        os.chmod(temporary, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
         os.replace(temporary, path)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
     return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _write(f: h5py.File, r: Results) -> None:
