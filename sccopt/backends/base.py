@@ -1,0 +1,103 @@
+"""One interface for every LP/QP backend: set up once, update vectors, solve again.
+
+A backend keeps its native solver object between solves (a persistent ``highspy.Highs``, an
+``osqp.OSQP`` with its factorisation, ...). :meth:`Backend.update` changes only the vectors
+that an MPC step moves (``q``, ``l``, ``u``, ``lb``, ``ub``); the matrices ``P`` and ``A`` stay.
+"""
+
+from __future__ import annotations
+
+import enum
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from sccopt.errors import SccoptError
+from sccopt.ocp.canonical import SparseProblem
+
+
+class SolveStatus(str, enum.Enum):
+    """Outcome of a solve, common to all backends (the backend's own status is kept too)."""
+
+    OPTIMAL = "optimal"
+    INFEASIBLE = "infeasible"
+    UNBOUNDED = "unbounded"
+    ITERATION_LIMIT = "iteration_limit"
+    TIME_LIMIT = "time_limit"
+    ERROR = "error"
+
+
+class SolveError(SccoptError):
+    """A solve that did not end optimal, when the caller asked for an optimal one.
+
+    Attributes: ``result`` (the :class:`BackendResult`, with the backend's status).
+    """
+
+    def __init__(self, message: str, result: BackendResult) -> None:
+        super().__init__(message)
+        self.result = result
+
+
+@dataclass
+class BackendResult:
+    """What one solve returned.
+
+    Attributes
+    ----------
+    status : common status
+    backend_status : the backend's own status text (e.g. HiGHS "Infeasible", OSQP "primal infeasible")
+    y : (n,) primal solution (``None`` unless a solution exists)
+    objective : objective value including the problem's offset (``nan`` without a solution)
+    iterations : backend iterations (simplex, IPM or ADMM), ``-1`` if unknown
+    solve_time : s of wall time in the backend's solve call
+    duals : optional row duals (n_rows,), sign convention of the backend documented per backend
+    """
+
+    status: SolveStatus
+    backend_status: str
+    y: np.ndarray | None
+    objective: float
+    iterations: int = -1
+    solve_time: float = 0.0
+    duals: np.ndarray | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        """True if the solve ended optimal."""
+        return self.status is SolveStatus.OPTIMAL
+
+
+class Backend(ABC):
+    """Base class of LP/QP backends.
+
+    Class attributes: ``name`` (registry name), ``problem_classes`` (subset of {"lp", "qp"}).
+    Construct with options (a dict passed to the native solver, validated where the backend
+    can); then :meth:`setup` once, :meth:`update` and :meth:`solve` as often as needed.
+    """
+
+    name: ClassVar[str]
+    problem_classes: ClassVar[frozenset[str]]
+
+    def __init__(self, **options: Any) -> None:
+        self.options = dict(options)
+        self.problem: SparseProblem | None = None
+
+    @abstractmethod
+    def setup(self, problem: SparseProblem) -> None:
+        """Hand the whole problem to the native solver (matrices and vectors)."""
+
+    @abstractmethod
+    def update(self, *, q=None, l=None, u=None, lb=None, ub=None, offset=None) -> None:
+        """Change vectors only; ``None`` keeps a vector as it is."""
+
+    @abstractmethod
+    def solve(self, warm_start: np.ndarray | None = None) -> BackendResult:
+        """Solve the current problem; never raises for infeasible/unbounded (see ``status``)."""
+
+    @classmethod
+    def available(cls) -> bool:
+        """True if the backend's native library can be imported on this machine."""
+        return True
