@@ -1,0 +1,314 @@
+"""Declare an optimal-control problem in CasADi: variables, parameters, dynamics, constraints, cost.
+
+Formulation only — :meth:`OptimalControlProblem.transcribe` turns it into a parametric sparse
+LP/QP (:mod:`sccopt.ocp.transcription`) and :meth:`OptimalControlProblem.solver` gives a
+persistent solver that re-solves with new parameter values without rebuilding anything.
+
+Every variable and parameter is an MX matrix; costs and constraints are CasADi expressions of
+them, so users write their own. Bounds may be numbers or expressions of parameters (e.g. a
+comfort bound that moves every MPC step).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from sccopt.errors import SccoptInputError
+from sccopt.ocp.grid import TimeGrid
+
+
+@dataclass
+class Declared:
+    """A variable or parameter block: its symbol, shape, name and (for variables) bounds/scale."""
+
+    symbol: ca.MX
+    name: str
+    lower: Any = -np.inf
+    upper: Any = np.inf
+    scale: Any = 1.0
+    value: Any = None
+    kind: str = "variable"
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.symbol.shape
+
+    @property
+    def size(self) -> int:
+        return self.symbol.numel()
+
+
+@dataclass
+class Constraint:
+    """``lower ≤ expression ≤ upper`` (``lower == upper`` for equalities); bounds may be MX of parameters."""
+
+    expression: ca.MX
+    lower: Any
+    upper: Any
+    name: str
+
+
+@dataclass
+class OptimalControlProblem:
+    """A problem under construction. See the module docstring and docs/ocp.md."""
+
+    variables: list[Declared] = field(default_factory=list)
+    parameters: list[Declared] = field(default_factory=list)
+    constraints: list[Constraint] = field(default_factory=list)
+    cost_terms: list[tuple[str, ca.MX]] = field(default_factory=list)
+
+    # --- declarations ---------------------------------------------------------------------
+
+    def variable(self, rows: int, cols: int = 1, name: str | None = None, *, lower=-np.inf, upper=np.inf,
+                 scale=1.0) -> ca.MX:
+        """A (rows, cols) decision variable with bounds and a nominal magnitude ``scale``.
+
+        ``lower``/``upper``: numbers, arrays of the shape, or MX expressions of parameters.
+        ``scale``: the magnitude the variable is expected to have (e.g. 1e5 for a cooling power
+        in W); the transcription divides by it so that backends see numbers near 1.
+        """
+        name = self._unique(name or f"v{len(self.variables)}")
+        symbol = ca.MX.sym(name, rows, cols)
+        _check_shape_like(f"{name}.lower", lower, (rows, cols))
+        _check_shape_like(f"{name}.upper", upper, (rows, cols))
+        try:
+            scale_array = np.array(broadcast_numeric(scale, (rows, cols)))
+        except ValueError:
+            scale_array = np.zeros(0)
+        if scale_array.shape != (rows, cols) or not np.all(np.isfinite(scale_array)) or np.any(scale_array <= 0):
+            raise SccoptInputError(f"{name}.scale = {scale!r} is not allowed; finite values > 0 of shape "
+                                   f"({rows}, {cols}) or a scalar are required")
+        self.variables.append(Declared(symbol, name, lower, upper, scale_array, kind="variable"))
+        return symbol
+
+    def parameter(self, rows: int, cols: int = 1, name: str | None = None, value=None) -> ca.MX:
+        """A (rows, cols) parameter: set a new value at every solve, never rebuild the problem."""
+        name = self._unique(name or f"p{len(self.parameters)}")
+        symbol = ca.MX.sym(name, rows, cols)
+        if value is not None:
+            value = _value_array(name, value, (rows, cols))
+        self.parameters.append(Declared(symbol, name, value=value, kind="parameter"))
+        return symbol
+
+    def state(self, n: int, grid: TimeGrid, name: str = "x", **options) -> ca.MX:
+        """States on the ``grid.n + 1`` points of a grid: a (n, grid.n + 1) variable."""
+        return self.variable(n, grid.n + 1, name, **options)
+
+    def control(self, n: int, grid: TimeGrid, name: str = "u", **options) -> ca.MX:
+        """Inputs held over each of the ``grid.n`` intervals: a (n, grid.n) variable."""
+        return self.variable(n, grid.n, name, **options)
+
+    def set_bounds(self, variable: ca.MX, lower=None, upper=None) -> None:
+        """Replace the bounds of a whole variable (numbers, arrays or parameter expressions)."""
+        block = self._block(variable)
+        if lower is not None:
+            _check_shape_like(f"{block.name}.lower", lower, block.shape)
+            block.lower = lower
+        if upper is not None:
+            _check_shape_like(f"{block.name}.upper", upper, block.shape)
+            block.upper = upper
+
+    # --- constraints ----------------------------------------------------------------------
+
+    def dynamics(self, model, states: ca.MX, inputs: ca.MX, disturbances: ca.MX | None = None,
+                 model_parameters: ca.MX | None = None, *, grid: TimeGrid, method="zoh", name="dynamics",
+                 **method_options) -> ca.MX:
+        """Constrain ``states`` to follow ``model`` on ``grid`` under a discretisation ``method``.
+
+        ``states`` (n_x, grid.n + 1), ``inputs`` (n_u, grid.n), ``disturbances`` (n_w, grid.n + 1)
+        (usually a parameter), ``model_parameters`` (n_p, 1). ``method`` is a name ("zoh",
+        "implicit_euler", "bdf", ...) or a Discretisation object. Returns the residual.
+        """
+        from sccopt.ocp.discretisation import get_discretisation
+
+        method = get_discretisation(method, **method_options)
+        n = grid.n
+        expected = {"states": (model.n_x, n + 1), "inputs": (model.n_u, n)}
+        if model.n_w:
+            expected["disturbances"] = (model.n_w, n + 1)
+        if model.n_p:
+            expected["model_parameters"] = (model.n_p, 1)
+        given = {"states": states, "inputs": inputs, "disturbances": disturbances,
+                 "model_parameters": model_parameters}
+        for key, shape in expected.items():
+            value = given[key]
+            if value is None or tuple(value.shape) != shape:
+                got = None if value is None else tuple(value.shape)
+                raise SccoptInputError(f"dynamics {name!r}: {key} has shape {got}; {shape} is required "
+                                       f"(model n_x={model.n_x}, n_u={model.n_u}, n_w={model.n_w}, grid.n={n})")
+        w = disturbances if disturbances is not None else ca.MX(0, n + 1)
+        p = model_parameters if model_parameters is not None else ca.MX(0, 1)
+        counter = iter(range(1_000_000))
+
+        def new_variable(rows: int, cols: int, label: str) -> ca.MX:
+            return self.variable(rows, cols, f"{name}_{label}_{next(counter)}")
+
+        residual = method.residual(model, states, inputs, w, p, grid.step, new_variable)
+        self.constraints.append(Constraint(ca.vec(residual), 0.0, 0.0, name))
+        return residual
+
+    def subject_to(self, relation: ca.MX, name: str | None = None) -> None:
+        """Add a CasADi relation ``a <= b``, ``a >= b`` or ``a == b`` (elementwise)."""
+        if not isinstance(relation, ca.MX) or relation.n_dep() != 2:
+            raise SccoptInputError(f"subject_to: {relation!r} is not a CasADi relation (<=, >=, ==)")
+        if relation.is_op(ca.OP_LE) or relation.is_op(ca.OP_LT):
+            expr, lower, upper = relation.dep(0) - relation.dep(1), -np.inf, 0.0
+        elif relation.is_op(ca.OP_EQ):
+            expr, lower, upper = relation.dep(0) - relation.dep(1), 0.0, 0.0
+        else:
+            raise SccoptInputError(f"subject_to: {relation!r} is not a relation <=, >= or == "
+                                   "(for lower <= e <= upper use bounded())")
+        self.constraints.append(Constraint(ca.vec(expr), lower, upper, name or f"c{len(self.constraints)}"))
+
+    def bounded(self, lower, expression: ca.MX, upper, name: str | None = None) -> None:
+        """``lower ≤ expression ≤ upper`` elementwise; bounds numbers, arrays or parameter MX."""
+        _check_shape_like("bounded.lower", lower, expression.shape)
+        _check_shape_like("bounded.upper", upper, expression.shape)
+        self.constraints.append(Constraint(ca.vec(expression), _vec(lower, expression.shape),
+                                           _vec(upper, expression.shape), name or f"c{len(self.constraints)}"))
+
+    def soft_bounded(self, lower, expression: ca.MX, upper, weight: float, *, kind: str = "linear",
+                     scale=1.0, name: str = "soft") -> tuple[ca.MX, ca.MX]:
+        """``lower − s⁻ ≤ expression ≤ upper + s⁺`` with slacks ``s ≥ 0`` penalised in the cost.
+
+        ``kind``: "linear" (weight · Σ s) or "quadratic" (weight · Σ s²). Returns (s⁻, s⁺).
+        """
+        if kind not in ("linear", "quadratic"):
+            raise SccoptInputError(f"soft_bounded kind = {kind!r} is not known; allowed: linear, quadratic")
+        if not np.isfinite(weight) or weight < 0:
+            raise SccoptInputError(f"soft_bounded weight = {weight!r} is not allowed; a finite number >= 0")
+        rows, cols = expression.shape
+        below = self.variable(rows, cols, f"{name}_below", lower=0.0, scale=scale)
+        above = self.variable(rows, cols, f"{name}_above", lower=0.0, scale=scale)
+        if _any_finite(lower):
+            self.bounded(lower, expression + below, np.inf, f"{name}_lower")
+        if _any_finite(upper):
+            self.bounded(-np.inf, expression - above, upper, f"{name}_upper")
+        penalty = ca.sum1(ca.sum2(below + above)) if kind == "linear" else ca.sumsqr(below) + ca.sumsqr(above)
+        self.add_cost(weight * penalty, name)
+        return below, above
+
+    # --- cost -------------------------------------------------------------------------------
+
+    def add_cost(self, expression, name: str = "cost") -> None:
+        """Add a scalar CasADi expression to the objective (minimised)."""
+        expression = ca.MX(expression) if not isinstance(expression, ca.MX) else expression
+        if expression.shape != (1, 1):
+            raise SccoptInputError(f"cost {name!r} has shape {expression.shape}; a scalar (1, 1) is required")
+        self.cost_terms.append((name, expression))
+
+    def minimize(self, expression) -> None:
+        """Make ``expression`` the whole objective (drops earlier terms, soft-constraint penalties kept)."""
+        self.cost_terms = [(n, e) for n, e in self.cost_terms if n.startswith("soft")]
+        self.add_cost(expression, "objective")
+
+    def add_stage_cost(self, function: Callable, states: ca.MX, inputs: ca.MX, disturbances: ca.MX | None,
+                       grid: TimeGrid, parameters: ca.MX | None = None, name: str = "stage") -> ca.MX:
+        """Σ_k function(x_k, u_k, w_k, p, t_k)·h over the grid's intervals.
+
+        ``function`` is a Python callable of column vectors (CasADi MX) returning a scalar; it is
+        traced once and mapped over the intervals (one graph, not one per step).
+        """
+        n = grid.n
+        x = ca.MX.sym("x", states.shape[0])
+        u = ca.MX.sym("u", inputs.shape[0])
+        w = ca.MX.sym("w", 0 if disturbances is None else disturbances.shape[0])
+        p = ca.MX.sym("p", 0 if parameters is None else parameters.numel())
+        t = ca.MX.sym("t")
+        value = function(x, u, w, p, t)
+        value = ca.MX(value) if not isinstance(value, ca.MX) else value
+        if value.shape != (1, 1):
+            raise SccoptInputError(f"stage cost {name!r} returns shape {value.shape}; a scalar is required")
+        mapped = ca.Function(name, [x, u, w, p, t], [value]).map(n)
+        wk = ca.MX(0, n) if disturbances is None else disturbances[:, :n]
+        pk = ca.MX(0, n) if parameters is None else ca.repmat(ca.vec(parameters), 1, n)
+        total = ca.sum2(mapped(states[:, :n], inputs, wk, pk, ca.DM(grid.intervals).T)) * grid.step
+        self.add_cost(total, name)
+        return total
+
+    # --- build ------------------------------------------------------------------------------
+
+    def transcribe(self, scaling: str = "auto"):
+        """The parametric sparse LP/QP of this problem (see :class:`~sccopt.ocp.transcription.Transcription`)."""
+        from sccopt.ocp.transcription import Transcription
+
+        return Transcription(self, scaling=scaling)
+
+    def solver(self, backend: str = "highs", scaling: str = "auto", **options):
+        """A persistent solver: transcribed once, re-solved with new parameter values."""
+        from sccopt.ocp.solver import OCPSolver
+
+        return OCPSolver(self.transcribe(scaling=scaling), backend, **options)
+
+    # --- helpers ----------------------------------------------------------------------------
+
+    def _unique(self, name: str) -> str:
+        taken = {b.name for b in self.variables} | {b.name for b in self.parameters}
+        if name in taken:
+            raise SccoptInputError(f"name {name!r} is used twice; variable and parameter names must be unique")
+        return name
+
+    def _block(self, symbol: ca.MX) -> Declared:
+        for block in self.variables + self.parameters:
+            if block.symbol is symbol or ca.is_equal(block.symbol, symbol):
+                return block
+        raise SccoptInputError(f"{symbol} is not a variable or parameter of this problem")
+
+
+def _any_finite(bound) -> bool:
+    """True unless ``bound`` is a number or array that is infinite everywhere."""
+    if isinstance(bound, (ca.MX, ca.SX)):
+        return True
+    return bool(np.any(np.isfinite(np.asarray(bound, dtype=float))))
+
+
+def _check_shape_like(field: str, value, shape) -> None:
+    if isinstance(value, (ca.MX, ca.DM, ca.SX)):
+        if value.shape != tuple(shape) and value.shape != (1, 1):
+            raise SccoptInputError(f"{field} has shape {value.shape}; {tuple(shape)} or a scalar is required")
+        return
+    array = np.asarray(value, dtype=float)
+    if array.ndim == 0:
+        if np.isnan(array):
+            raise SccoptInputError(f"{field} = nan is not allowed")
+        return
+    try:
+        np.broadcast_to(array.reshape(array.shape if array.ndim == 2 else (-1, 1) if array.size == shape[0]
+                                      else (1, -1)), shape)
+    except ValueError:
+        raise SccoptInputError(f"{field} has shape {array.shape}; {tuple(shape)} or a scalar is required") from None
+    if np.isnan(array).any():
+        raise SccoptInputError(f"{field} contains nan; numbers or ±inf are required")
+
+
+def _vec(value, shape):
+    """A bound as a column (numeric arrays broadcast to ``shape`` then vectorised column-major)."""
+    if isinstance(value, (ca.MX, ca.DM, ca.SX)):
+        return ca.vec(ca.repmat(value, shape[0], shape[1]) if value.shape == (1, 1) else value)
+    return broadcast_numeric(value, shape).ravel(order="F")
+
+
+def broadcast_numeric(value, shape) -> np.ndarray:
+    """A numeric bound broadcast to ``shape``: a 1-D array of length rows is a column, of length cols a row."""
+    array = np.asarray(value, dtype=float)
+    if array.ndim == 1:
+        array = array.reshape(-1, 1) if array.size == shape[0] else array.reshape(1, -1)
+    return np.broadcast_to(array, shape)
+
+
+def _value_array(name: str, value, shape) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    try:
+        array = broadcast_numeric(array, shape) if array.ndim < 2 else array
+    except ValueError:
+        raise SccoptInputError(f"parameter {name!r} value has shape {np.shape(value)}; {shape} is required") from None
+    if array.shape != tuple(shape):
+        raise SccoptInputError(f"parameter {name!r} value has shape {array.shape}; {tuple(shape)} is required")
+    if not np.all(np.isfinite(array)):
+        raise SccoptInputError(f"parameter {name!r} value has non-finite entries; finite numbers are required")
+    return np.array(array, dtype=float)

@@ -1,0 +1,117 @@
+"""A persistent solver of a transcribed problem: set up once, re-solve with new parameters."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from sccopt.backends.base import BackendResult, SolveError, SolveStatus
+from sccopt.errors import SccoptInputError
+from sccopt.ocp.canonical import SparseProblem
+from sccopt.ocp.grid import TimeGrid
+from sccopt.ocp.transcription import Transcription
+
+
+@dataclass
+class OCPSolution:
+    """One solve's outcome, in SI units.
+
+    Attributes
+    ----------
+    status : common status (``optimal``, ``infeasible``, ...); ``backend_status`` the backend's own
+    objective : objective value (SI, including constant terms); ``nan`` without a solution
+    iterations : backend iterations
+    timings : s — ``vectors`` (parameter → problem data), ``backend`` (update + solve), ``total``
+    y : SI decision vector, ``None`` without a solution
+    """
+
+    status: SolveStatus
+    backend_status: str
+    objective: float
+    iterations: int
+    timings: dict[str, float]
+    y: np.ndarray | None
+    p: np.ndarray
+    transcription: Transcription = field(repr=False)
+    result: BackendResult = field(repr=False)
+
+    @property
+    def ok(self) -> bool:
+        """True if the solve ended optimal."""
+        return self.status is SolveStatus.OPTIMAL
+
+    def value(self, expression: ca.MX) -> np.ndarray:
+        """Value of a variable, parameter or any CasADi expression of them at the solution."""
+        if self.y is None:
+            raise SolveError(f"no solution to evaluate: the solve ended {self.status.value} "
+                             f"(backend status {self.backend_status!r})", self.result)
+        t = self.transcription
+        for blocks, vector, slices in ((t.ocp.variables, self.y, t.variable_slices),
+                                       (t.ocp.parameters, self.p, t.parameter_slices)):
+            for block in blocks:
+                if block.symbol is expression:
+                    return vector[slices[block.name]].reshape(block.shape, order="F")
+        function = ca.Function("value", [t.y, t.p], [expression])
+        return np.asarray(function(self.y, self.p))
+
+    def sample(self, expression: ca.MX, grid: TimeGrid) -> tuple[np.ndarray, np.ndarray]:
+        """``(times, values)`` of an expression whose columns follow a grid's points or intervals."""
+        values = np.atleast_2d(self.value(expression))
+        if values.shape[1] == grid.n + 1:
+            return grid.points, values
+        if values.shape[1] == grid.n:
+            return grid.intervals, values
+        raise SccoptInputError(f"expression has {values.shape[1]} columns; the grid has {grid.n} intervals "
+                               f"and {grid.n + 1} points")
+
+
+class OCPSolver:
+    """Holds one native backend object for a transcription and feeds it new vectors per solve."""
+
+    def __init__(self, transcription: Transcription, backend: str = "highs", **options) -> None:
+        from sccopt.backends import get_backend
+
+        self.transcription = transcription
+        self.backend = get_backend(backend, problem_class=transcription.problem_class, **options)
+        self._ready = False
+        self.solves = 0
+
+    def scaled_problem(self, p: np.ndarray) -> SparseProblem:
+        """The scaled problem the backend sees at parameter vector ``p``."""
+        return self.transcription.sparse_problem(p, scaled=True)
+
+    def solve(self, values: dict | None = None, *, require_optimal: bool = False) -> OCPSolution:
+        """Solve with parameter ``values`` (``{symbol or name: value}``; defaults for the rest).
+
+        Infeasible or failed solves are returned with their status (``y`` is ``None``), or raise
+        :class:`~sccopt.backends.base.SolveError` with ``require_optimal=True``.
+        """
+        t = self.transcription
+        started = time.perf_counter()
+        p = t.parameter_vector(values)
+        vectors = t.vectors(p, scaled=True)
+        prepared = time.perf_counter()
+        if not self._ready:
+            self.backend.setup(SparseProblem(t.P_scaled, vectors["q"], t.A_scaled, vectors["l"], vectors["u"],
+                                             vectors["lb"], vectors["ub"], vectors["offset"]))
+            self._ready = True
+        else:
+            self.backend.update(**vectors)
+        result = self.backend.solve()
+        finished = time.perf_counter()
+        self.solves += 1
+        y = None if result.y is None else t.unscale(np.asarray(result.y, dtype=float))
+        objective = result.objective / t.objective_scale if y is not None else float("nan")
+        solution = OCPSolution(
+            status=result.status, backend_status=result.backend_status, objective=float(objective),
+            iterations=result.iterations,
+            timings={"vectors": prepared - started, "backend": finished - prepared, "total": finished - started},
+            y=y, p=p, transcription=t, result=result,
+        )
+        if require_optimal and not solution.ok:
+            raise SolveError(f"solve ended {result.status.value} (backend {self.backend.name}: "
+                             f"{result.backend_status!r})", result)
+        return solution

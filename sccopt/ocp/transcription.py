@@ -1,0 +1,317 @@
+"""From a declared problem to a parametric sparse LP/QP, extracted once.
+
+The constraint Jacobian ``A`` and the Hessian ``P`` are constant; every vector an MPC step moves
+(row bounds, variable bounds, the linear cost) is an affine map of the parameter vector ``p``,
+extracted once as sparse matrices, so that instantiating the problem for new parameter values
+costs a few sparse matrix-vector products — no CasADi graph is rebuilt or re-evaluated.
+
+Scaling: the backend sees ``y = D y_s`` (column scaling from each variable's nominal
+``scale``, refined by Ruiz equilibration with ``scaling="auto"``), rows multiplied by ``R`` and
+the objective by ``σ``. Users keep SI: :meth:`Transcription.unscale` returns SI values.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+from sccopt.errors import SccoptInputError
+from sccopt.ocp.canonical import SparseProblem
+from sccopt.ocp.problem import OptimalControlProblem, broadcast_numeric
+
+SCALINGS = ("auto", "user", "none")
+RUIZ_ITERATIONS = 10
+SCALE_LIMITS = (1e-6, 1e6)
+
+
+@dataclass(frozen=True)
+class AffineMap:
+    """``v(p) = v0 + M p`` for an affine vector, or a CasADi Function when not affine."""
+
+    v0: np.ndarray
+    M: sp.csr_array | None
+    function: ca.Function | None = None
+
+    def __call__(self, p: np.ndarray) -> np.ndarray:
+        if self.function is not None:
+            return np.asarray(self.function(p)).ravel()
+        if self.M is None or self.M.nnz == 0:
+            return self.v0.copy()
+        return self.v0 + self.M @ p
+
+
+class Transcription:
+    """The problem as ``min ½yᵀPy + q(p)ᵀy + c(p)`` s.t. ``l(p) ≤ Ay ≤ u(p)``, ``lb(p) ≤ y ≤ ub(p)``.
+
+    Attributes
+    ----------
+    problem_class : "lp" or "qp" (a non-affine constraint or non-quadratic cost is an error
+        for this transcription; solve such problems with an NLP backend)
+    n_variables, n_rows, n_parameters : sizes
+    build_time : s spent extracting
+    """
+
+    def __init__(self, ocp: OptimalControlProblem, scaling: str = "auto") -> None:
+        import time
+
+        if scaling not in SCALINGS:
+            raise SccoptInputError(f"scaling = {scaling!r} is not known; allowed: {', '.join(SCALINGS)}")
+        if not ocp.variables:
+            raise SccoptInputError("the problem has no variables")
+        started = time.perf_counter()
+        self.ocp = ocp
+        self.y = ca.vertcat(*[ca.vec(v.symbol) for v in ocp.variables])
+        self.p = ca.vertcat(*[ca.vec(v.symbol) for v in ocp.parameters]) if ocp.parameters else ca.MX(0, 1)
+        self.n_variables = self.y.numel()
+        self.n_parameters = self.p.numel()
+        self.variable_slices = _slices(ocp.variables)
+        self.parameter_slices = _slices(ocp.parameters)
+        self._extract()
+        self._scale(scaling)
+        self.build_time = time.perf_counter() - started
+
+    # --- extraction -------------------------------------------------------------------------
+
+    def _extract(self) -> None:
+        y, p = self.y, self.p
+        zero_y = ca.DM.zeros(self.n_variables, 1)
+        cons = self.ocp.constraints
+        g = ca.vertcat(*[c.expression for c in cons]) if cons else ca.MX(0, 1)
+        self.n_rows = g.numel()
+        self.row_slices = {}
+        start = 0
+        for c in cons:
+            self.row_slices.setdefault(c.name, []).append(slice(start, start + c.expression.numel()))
+            start += c.expression.numel()
+        jac = ca.jacobian(g, y)
+        if ca.depends_on(jac, y):
+            raise SccoptInputError("constraints are not affine in the decision variables; this transcription "
+                                   "takes LPs and QPs only (use an NLP backend such as ipopt)")
+        if self.n_parameters and ca.depends_on(jac, p):
+            raise SccoptInputError("constraint coefficients depend on parameters; only bounds and right-hand "
+                                   "sides may (the matrix A must stay constant between solves)")
+        f = sum((term for _, term in self.ocp.cost_terms), ca.MX(0))
+        hess, grad = ca.hessian(f, y)
+        if ca.depends_on(hess, y) or (self.n_parameters and ca.depends_on(hess, p)):
+            raise SccoptInputError("the cost is not quadratic in the decision variables with a constant "
+                                   "Hessian; this transcription takes LPs and QPs only")
+        constant = ca.Function("constant", [y, p], [jac, hess])
+        jac_dm, hess_dm = constant(zero_y, np.zeros(self.n_parameters))
+        self.A = sp.csc_array(jac_dm.sparse())
+        self.P = sp.csc_array(hess_dm.sparse())
+        self.P = sp.csc_array((self.P + self.P.T) * 0.5)
+        self.problem_class = "lp" if self.P.nnz == 0 or not np.any(self.P.data) else "qp"
+        if self.problem_class == "qp":
+            _check_convex(self.P)
+
+        g0 = ca.substitute(g, y, zero_y)
+        q = ca.substitute(grad, y, zero_y)
+        self.q_map = self._affine([q], "cost gradient")
+        self.offset_function = ca.Function("offset", [p], [ca.substitute(f, y, zero_y)])
+        self.g0_map = self._affine([g0], "constraint constant")
+        self.lower_map = self._affine([c.lower for c in cons], "constraint lower bound", [c.expression for c in cons])
+        self.upper_map = self._affine([c.upper for c in cons], "constraint upper bound", [c.expression for c in cons])
+        vs = self.ocp.variables
+        self.lb_map = self._affine([_bound_column(v.lower, v.shape) for v in vs], "variable lower bound",
+                                   [ca.vec(v.symbol) for v in vs])
+        self.ub_map = self._affine([_bound_column(v.upper, v.shape) for v in vs], "variable upper bound",
+                                   [ca.vec(v.symbol) for v in vs])
+        self.user_scale = np.concatenate([np.asarray(v.scale, dtype=float).ravel(order="F") for v in vs])
+
+    def _affine(self, parts, what: str, like=None) -> AffineMap:
+        """Stack numeric and symbolic parts into one affine map of ``p``."""
+        numeric, symbolic, positions = [], [], []
+        start = 0
+        for i, part in enumerate(parts):
+            size = like[i].numel() if like is not None else part.numel()
+            if isinstance(part, (ca.MX, ca.SX, ca.DM)):
+                part = ca.MX(part)
+                if part.numel() == 1 and size != 1:
+                    part = ca.repmat(part, size, 1)
+                if part.numel() != size:
+                    raise SccoptInputError(f"{what} has {part.numel()} entries; {size} are required")
+                if ca.depends_on(part, self.y):
+                    raise SccoptInputError(f"{what} depends on decision variables; it may depend on parameters only")
+                symbolic.append(part)
+                positions.append((start, size))
+                numeric.append(np.zeros(size))
+            else:
+                numeric.append(np.broadcast_to(np.asarray(part, dtype=float).ravel(), (size,)).astype(float))
+            start += size
+        v0 = np.concatenate(numeric) if numeric else np.zeros(0)
+        if not symbolic:
+            return AffineMap(v0, None)
+        expr = ca.vertcat(*symbolic)
+        zero_p = np.zeros(self.n_parameters)
+        jac = ca.jacobian(expr, self.p)
+        if ca.depends_on(jac, self.p):  # not affine: evaluate the expression every time
+            pieces, cursor = [], 0
+            for (begin, size), sym_part in zip(positions, symbolic, strict=True):
+                if begin > cursor:
+                    pieces.append(ca.DM(v0[cursor:begin]))
+                pieces.append(sym_part)
+                cursor = begin + size
+            if cursor < v0.size:
+                pieces.append(ca.DM(v0[cursor:]))
+            full = ca.vertcat(*pieces)
+            return AffineMap(v0, None, ca.Function("vector", [self.p], [full]))
+        values = ca.Function("affine", [self.p], [expr, jac])
+        base, slope = values(zero_p)
+        base = np.asarray(base).ravel()
+        slope = sp.coo_array(slope.sparse())
+        rows = np.concatenate([np.arange(b, b + s) for b, s in positions])  # where the symbolic parts go
+        v0[rows] = base
+        M = sp.csr_array((slope.data, (rows[slope.row], slope.col)), shape=(v0.size, self.n_parameters))
+        return AffineMap(v0, M)
+
+    # --- scaling ----------------------------------------------------------------------------
+
+    def _scale(self, scaling: str) -> None:
+        n, m = self.n_variables, self.n_rows
+        d = np.ones(n) if scaling == "none" else self.user_scale.copy()
+        r = np.ones(m)
+        if scaling == "auto":
+            A = sp.csc_array(self.A @ sp.diags_array(d))
+            P = sp.csc_array(sp.diags_array(d) @ self.P @ sp.diags_array(d))
+            for _ in range(RUIZ_ITERATIONS):
+                col = np.maximum(_col_max(A), _col_max(P))
+                row = _col_max(sp.csc_array(A.T))
+                cs = 1.0 / np.sqrt(np.where(col > 0, col, 1.0))
+                rs = 1.0 / np.sqrt(np.where(row > 0, row, 1.0))
+                d *= cs
+                r *= rs
+                A = sp.csc_array(sp.diags_array(rs) @ A @ sp.diags_array(cs))
+                P = sp.csc_array(sp.diags_array(cs) @ P @ sp.diags_array(cs))
+            d = np.clip(d, self.user_scale * SCALE_LIMITS[0], self.user_scale * SCALE_LIMITS[1])
+        self.column_scale = d
+        self.row_scale = r
+        D = sp.diags_array(d)
+        self.A_scaled = sp.csc_array(sp.diags_array(r) @ self.A @ D)
+        P_scaled = sp.csc_array(D @ self.P @ D)
+        sigma = 1.0
+        if scaling == "auto":
+            q_scaled = d * self.q_map.v0
+            magnitude = max(np.abs(P_scaled.data).max(initial=0.0), np.abs(q_scaled).max(initial=0.0))
+            if self.q_map.M is not None and self.q_map.M.nnz:
+                magnitude = max(magnitude, float(np.abs(sp.diags_array(d) @ self.q_map.M).max()))
+            sigma = 1.0 / magnitude if magnitude > 0 else 1.0
+        self.objective_scale = sigma
+        self.P_scaled = sp.csc_array(P_scaled * sigma)
+
+    # --- instantiation ----------------------------------------------------------------------
+
+    def parameter_vector(self, values: dict | None = None) -> np.ndarray:
+        """The parameter vector from ``{symbol or name: value}``, defaults for the rest."""
+        values = values or {}
+        by_name = {}
+        for key, value in values.items():
+            name = key if isinstance(key, str) else self._parameter_name(key)
+            by_name[name] = value
+        known = {b.name for b in self.ocp.parameters}
+        unknown = sorted(set(by_name) - known)
+        if unknown:
+            raise SccoptInputError(f"parameter {unknown[0]!r} is not a parameter of this problem; "
+                                   f"known: {', '.join(sorted(known)) or '(none)'}")
+        from sccopt.ocp.problem import _value_array
+
+        parts = []
+        for block in self.ocp.parameters:
+            if block.name in by_name:
+                value = _value_array(block.name, by_name[block.name], block.shape)
+            elif block.value is not None:
+                value = block.value
+            else:
+                raise SccoptInputError(f"parameter {block.name!r} has no value; give one at solve time")
+            parts.append(np.asarray(value, dtype=float).ravel(order="F"))
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def _parameter_name(self, symbol) -> str:
+        for block in self.ocp.parameters:
+            if block.symbol is symbol or ca.is_equal(block.symbol, symbol):
+                return block.name
+        raise SccoptInputError(f"{symbol} is not a parameter of this problem")
+
+    def vectors(self, p: np.ndarray, scaled: bool = True) -> dict[str, np.ndarray | float]:
+        """``q, l, u, lb, ub, offset`` at parameter vector ``p`` (scaled for the backend, or SI)."""
+        g0 = self.g0_map(p)
+        q, l, u = self.q_map(p), self.lower_map(p) - g0, self.upper_map(p) - g0
+        lb, ub = self.lb_map(p), self.ub_map(p)
+        offset = float(self.offset_function(p))
+        if not scaled:
+            return {"q": q, "l": l, "u": u, "lb": lb, "ub": ub, "offset": offset}
+        d, r, s = self.column_scale, self.row_scale, self.objective_scale
+        return {"q": s * d * q, "l": r * l, "u": r * u, "lb": lb / d, "ub": ub / d, "offset": s * offset}
+
+    def sparse_problem(self, p: np.ndarray | dict | None = None, scaled: bool = False) -> SparseProblem:
+        """The LP/QP at parameter values ``p`` (a vector or a ``{parameter: value}`` dict)."""
+        if p is None or isinstance(p, dict):
+            p = self.parameter_vector(p)
+        v = self.vectors(p, scaled=scaled)
+        P, A = (self.P_scaled, self.A_scaled) if scaled else (self.P, self.A)
+        return SparseProblem(P, v["q"], A, v["l"], v["u"], v["lb"], v["ub"], v["offset"],
+                             variable_names=self.variable_names(), row_names=self.row_names())
+
+    def unscale(self, y_scaled: np.ndarray) -> np.ndarray:
+        """SI values of the decision vector from the backend's scaled solution."""
+        return self.column_scale * y_scaled
+
+    def variable_names(self) -> tuple[str, ...]:
+        """One label per decision-vector entry: ``name[row,col]``."""
+        out = []
+        for block in self.ocp.variables:
+            rows, cols = block.shape
+            out += [f"{block.name}[{i},{j}]" for j in range(cols) for i in range(rows)]
+        return tuple(out)
+
+    def row_names(self) -> tuple[str, ...]:
+        """One label per constraint row: ``constraint_name[k]``."""
+        out = []
+        for c in self.ocp.constraints:
+            out += [f"{c.name}[{k}]" for k in range(c.expression.numel())]
+        return tuple(out)
+
+
+def _slices(blocks) -> dict[str, slice]:
+    out, start = {}, 0
+    for b in blocks:
+        out[b.name] = slice(start, start + b.size)
+        start += b.size
+    return out
+
+
+def _bound_column(bound, shape):
+    if isinstance(bound, (ca.MX, ca.SX, ca.DM)):
+        if bound.shape == (1, 1):
+            return ca.repmat(ca.MX(bound), shape[0] * shape[1], 1)
+        return ca.vec(ca.MX(bound))
+    return broadcast_numeric(bound, shape).ravel(order="F")
+
+
+def _col_max(matrix: sp.csc_array) -> np.ndarray:
+    m = sp.csc_array(abs(matrix))
+    return m.max(axis=0).toarray().ravel() if m.nnz else np.zeros(m.shape[1])
+
+
+def _check_convex(P: sp.csc_array) -> None:
+    """Raise if the Hessian has a clearly negative eigenvalue (checked on a diagonal-dominance
+    bound first, then exactly for small blocks)."""
+    diag = P.diagonal()
+    if np.any(diag < -1e-12 * max(1.0, np.abs(P.data).max())):
+        i = int(np.argmin(diag))
+        raise SccoptInputError(f"the cost is not convex: Hessian entry ({i}, {i}) = {diag[i]:.3g} < 0")
+    off = np.asarray(abs(P).sum(axis=1)).ravel() - np.abs(diag)
+    if np.all(diag + 1e-12 >= off):
+        return  # diagonally dominant with a non-negative diagonal: positive semidefinite
+    if P.shape[0] <= 3000:
+        eig = np.linalg.eigvalsh(P.toarray())
+        if eig[0] < -1e-9 * max(1.0, abs(eig[-1])):
+            raise SccoptInputError(f"the cost is not convex: the Hessian has eigenvalue {eig[0]:.3g} < 0")
+        return
+    from scipy.sparse.linalg import eigsh
+
+    smallest = eigsh(sp.csc_array(P, dtype=float), k=1, which="SA", return_eigenvectors=False, tol=1e-6)[0]
+    if smallest < -1e-8 * max(1.0, np.abs(P.data).max()):
+        raise SccoptInputError(f"the cost is not convex: the Hessian has eigenvalue {smallest:.3g} < 0")

@@ -1,0 +1,160 @@
+"""The transcription against the CasADi expressions it came from, scaling, bad input, export."""
+
+import casadi as ca
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from sccopt.errors import SccoptInputError
+from sccopt.ocp.export import read_npz, write_problem
+from sccopt.ocp.problem import OptimalControlProblem
+
+
+def _random_problem(rng, n=6, m=4, quadratic=True):
+    ocp = OptimalControlProblem()
+    x = ocp.variable(n, 1, "x", lower=-rng.uniform(1, 2, n), upper=rng.uniform(1, 2, n), scale=rng.uniform(0.1, 1e3, n))
+    z = ocp.variable(2, 3, "z", lower=-5.0, upper=5.0, scale=50.0)
+    a = ocp.parameter(m, 1, "a", value=rng.normal(size=m))
+    c = ocp.parameter(n, 1, "c", value=rng.normal(size=n))
+    G = rng.normal(size=(m, n))
+    ocp.bounded(a - 1.0, ca.mtimes(ca.DM(G), x) + 3.0 * a, a + 2.0, "rows")
+    ocp.subject_to(z[0, :] + 2 * z[1, :] == ca.repmat(a[0], 1, 3))
+    ocp.subject_to(ca.sum1(x) <= 5 + c[0])
+    cost = ca.dot(c, x) + 0.5 * ca.sum1(ca.sum2(z)) + 7.0 + ca.sumsqr(a)
+    if quadratic:
+        L = rng.normal(size=(n, n))
+        cost += ca.sumsqr(ca.mtimes(ca.DM(L), x - c)) + ca.sumsqr(z)
+    ocp.add_cost(cost)
+    return ocp
+
+
+@pytest.mark.parametrize("quadratic", [False, True])
+@pytest.mark.parametrize("scaled", [False, True])
+def test_exported_matrices_reproduce_casadi_values(quadratic, scaled):
+    rng = np.random.default_rng(7)
+    ocp = _random_problem(rng, quadratic=quadratic)
+    t = ocp.transcribe()
+    assert t.problem_class == ("qp" if quadratic else "lp")
+    f = sum((e for _, e in ocp.cost_terms), ca.MX(0))
+    g = ca.vertcat(*[c.expression for c in ocp.constraints])
+    lower = ca.vertcat(*[ca.MX(c.lower) if isinstance(c.lower, ca.MX) else ca.DM(np.broadcast_to(c.lower, (c.expression.numel(),)))
+                         for c in ocp.constraints])
+    evaluate = ca.Function("e", [t.y, t.p], [f, g, lower])
+    for _ in range(3):
+        y = rng.normal(size=t.n_variables) * 10
+        p = rng.normal(size=t.n_parameters)
+        prob = t.sparse_problem(p, scaled=scaled)
+        f_ref, g_ref, lower_ref = (np.asarray(v).ravel() for v in evaluate(y, p))
+        ys = y / t.column_scale if scaled else y
+        obj = prob.objective(ys) / (t.objective_scale if scaled else 1.0)
+        assert obj == pytest.approx(float(f_ref[0]), rel=1e-10, abs=1e-10)
+        # row values: A y = g(y, p) - g(0, p), so A y - l = g - lower
+        r = t.row_scale if scaled else np.ones(t.n_rows)
+        np.testing.assert_allclose((prob.A @ ys - prob.l) / r, g_ref - lower_ref, rtol=1e-10, atol=1e-9)
+
+
+def test_scaled_problem_is_well_conditioned():
+    rng = np.random.default_rng(1)
+    t = _random_problem(rng).transcribe(scaling="auto")
+    a = abs(t.A_scaled)
+    assert a.max() <= 1.0 + 1e-9
+    u = _random_problem(np.random.default_rng(1)).transcribe(scaling="none")
+    assert np.all(u.column_scale == 1) and np.all(u.row_scale == 1) and u.objective_scale == 1
+
+
+def test_parameter_bounds_follow_values():
+    ocp = OptimalControlProblem()
+    lo = ocp.parameter(3, 1, "lo")
+    x = ocp.variable(3, 1, "x", lower=lo, upper=lo + 2)
+    ocp.add_cost(ca.sum1(x))
+    t = ocp.transcribe()
+    prob = t.sparse_problem({"lo": [1.0, 2.0, 3.0]})
+    np.testing.assert_array_equal(prob.lb, [1, 2, 3])
+    np.testing.assert_array_equal(prob.ub, [3, 4, 5])
+    with pytest.raises(SccoptInputError, match="parameter 'lo' has no value"):
+        t.sparse_problem({})
+    with pytest.raises(SccoptInputError, match="'hi' is not a parameter"):
+        t.sparse_problem({"hi": 1.0, "lo": [1, 2, 3]})
+    with pytest.raises(SccoptInputError, match=r"'lo' value has shape \(2,\)"):
+        t.sparse_problem({"lo": [1.0, 2.0]})
+
+
+@pytest.mark.parametrize(
+    "build, match",
+    [
+        (lambda o, x, p: o.add_cost(x), r"shape \(3, 1\); a scalar"),
+        (lambda o, x, p: (o.subject_to(x[0] * x[1] <= 1), o.add_cost(x[0])), "not affine"),
+        (lambda o, x, p: o.add_cost(-ca.sumsqr(x)), "not convex"),
+        (lambda o, x, p: o.add_cost(ca.sum1(x) ** 3), "not quadratic"),
+        (lambda o, x, p: (o.subject_to(p * x[0] <= 1), o.add_cost(x[0])), "coefficients depend on parameters"),
+    ],
+)
+def test_bad_problems_are_named(build, match):
+    ocp = OptimalControlProblem()
+    x = ocp.variable(3, 1, "x", lower=-1, upper=1)
+    p = ocp.parameter(1, 1, "p", value=1.0)
+    with pytest.raises(SccoptInputError, match=match):
+        build(ocp, x, p)
+        ocp.transcribe()
+
+
+def test_bad_declarations():
+    ocp = OptimalControlProblem()
+    ocp.variable(2, 1, "x")
+    with pytest.raises(SccoptInputError, match="used twice"):
+        ocp.variable(2, 1, "x")
+    with pytest.raises(SccoptInputError, match=r"y.lower has shape \(3,\)"):
+        ocp.variable(2, 2, "y", lower=[1, 2, 3])
+    with pytest.raises(SccoptInputError, match="scale"):
+        ocp.variable(2, 1, "w", scale=-1)
+    with pytest.raises(SccoptInputError, match="scaling = 'fancy'"):
+        ocp.transcribe(scaling="fancy")
+
+
+def test_npz_round_trip_and_plain_scipy_rebuild(tmp_path):
+    t = _random_problem(np.random.default_rng(3)).transcribe()
+    prob = t.sparse_problem()
+    path = write_problem(prob, tmp_path / "p.npz")
+    back = read_npz(path)
+    for name in ("q", "l", "u", "lb", "ub"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(prob, name))
+    assert (back.A != prob.A).nnz == 0 and (back.P != prob.P).nnz == 0
+    assert back.variable_names == prob.variable_names
+    # the documented layout, read with numpy and scipy only
+    d = np.load(path)
+    A = sp.csc_array((d["A_data"], d["A_indices"], d["A_indptr"]), shape=tuple(d["A_shape"]))
+    assert (A != prob.A).nnz == 0 and float(d["offset"]) == prob.offset
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.npz"]
+
+
+def test_mps_solved_by_highs_gives_the_same_objective(tmp_path):
+    import highspy
+
+    t = _random_problem(np.random.default_rng(5), quadratic=False).transcribe()
+    prob = t.sparse_problem()
+    path = write_problem(prob, tmp_path / "p.mps")
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    h.readModel(str(path))
+    h.run()
+    assert h.getModelStatus() == highspy.HighsModelStatus.kOptimal
+    mps_objective = h.getInfo().objective_function_value
+    # independent: scipy linprog on the same matrices (Eq. 8 form)
+    from scipy.optimize import linprog
+
+    f = prob.lp_form()
+    res = linprog(f["c"], A_ub=f["A_in"], b_ub=f["b_in"], A_eq=f["A_eq"], b_eq=f["b_eq"],
+                  bounds=list(zip(f["lb"], f["ub"], strict=True)), method="highs")
+    assert res.status == 0
+    assert mps_objective == pytest.approx(res.fun + f["offset"], rel=1e-9)
+
+
+def test_export_errors(tmp_path):
+    t = _random_problem(np.random.default_rng(5), quadratic=True).transcribe()
+    with pytest.raises(SccoptInputError, match="MPS export takes LPs"):
+        write_problem(t.sparse_problem(), tmp_path / "q.mps")
+    with pytest.raises(SccoptInputError, match="format = 'csv'"):
+        write_problem(t.sparse_problem(), tmp_path / "q.csv")
+    with pytest.raises(SccoptInputError, match="does not exist"):
+        write_problem(t.sparse_problem(), tmp_path / "no" / "q.npz")
+    assert list(tmp_path.iterdir()) == []
