@@ -133,7 +133,11 @@ def _write(f: h5py.File, r: Results) -> None:
             _dataset(g, field_name, getattr(run, field_name), unit)
         diag = g.create_group("diagnostics")
         for key, values in run.diagnostics.items():
-            diag.create_dataset(key, data=np.asarray(values))
+            values = np.asarray(values)
+            if values.dtype.kind in "UO":
+                diag.create_dataset(key, data=values.astype(object), dtype=h5py.string_dtype())
+            else:
+                diag.create_dataset(key, data=values)
 
 
 def _dataset(group: h5py.Group, name: str, data, units: str, description: str | None = None) -> None:
@@ -178,7 +182,8 @@ def load_results(path: str | Path) -> Results:
                 time=time,
                 control_step=float(g.attrs["control_step_s"]),
                 wall_time=float(g.attrs["wall_time_s"]),
-                diagnostics={k: v[()] for k, v in g["diagnostics"].items()},
+                diagnostics={k: (v.asstr()[()] if h5py.check_string_dtype(v.dtype) else v[()])
+                             for k, v in g["diagnostics"].items()},
                 **{k: g[k][()] for k in _RUN_UNITS},
             )
     return Results(attributes, time, comfort, disturbances, cluster, runs)

@@ -44,7 +44,7 @@ def test_minimal_problem_gets_defaults():
         ('days = 1\n', '', r"period\.days is missing"),
         ('days = 1', 'days = "one"', r"period\.days = 'one' is not a number"),
         ('days = 1', 'days = -1', r"period\.days = -1 is not allowed; a value > 0"),
-        ('type = "thermostat"', 'type = "fuzzy"', r"controller\[0\]\.type = 'fuzzy' is not known; allowed: thermostat"),
+        ('type = "thermostat"', 'type = "fuzzy"', r"controller\[0\]\.type = 'fuzzy' is not known; allowed: thermostat, lp_mpc"),
         ('count = 2', 'count = 0', r"buildings\.group\[0\]\.count = 0 is out of range"),
         ('start = "2013-07-08"', 'start = "July 8"', r"period\.start = 'July 8' is not allowed; an ISO date"),
         ('name = "t"', 'nmae = "t"', r"nmae is not a known key"),

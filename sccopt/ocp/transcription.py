@@ -43,6 +43,23 @@ class AffineMap:
         return self.v0 + self.M @ p
 
 
+@dataclass(frozen=True)
+class QuadraticMap:
+    """``c(p) = ½ pᵀ H p + gᵀ p + c0``, or a CasADi Function when not quadratic."""
+
+    c0: float
+    g: np.ndarray | None
+    H: sp.csr_array | None
+    function: ca.Function | None = None
+
+    def __call__(self, p: np.ndarray) -> float:
+        if self.function is not None:
+            return float(self.function(p))
+        if self.g is None:
+            return self.c0
+        return float(self.c0 + self.g @ p + 0.5 * p @ (self.H @ p))
+
+
 class Transcription:
     """The problem as ``min ½yᵀPy + q(p)ᵀy + c(p)`` s.t. ``l(p) ≤ Ay ≤ u(p)``, ``lb(p) ≤ y ≤ ub(p)``.
 
@@ -110,7 +127,7 @@ class Transcription:
         g0 = ca.substitute(g, y, zero_y)
         q = ca.substitute(grad, y, zero_y)
         self.q_map = self._affine([q], "cost gradient")
-        self.offset_function = ca.Function("offset", [p], [ca.substitute(f, y, zero_y)])
+        self.offset_map = self._quadratic(ca.substitute(f, y, zero_y))
         self.g0_map = self._affine([g0], "constraint constant")
         self.lower_map = self._affine([c.lower for c in cons], "constraint lower bound", [c.expression for c in cons])
         self.upper_map = self._affine([c.upper for c in cons], "constraint upper bound", [c.expression for c in cons])
@@ -166,6 +183,17 @@ class Transcription:
         v0[rows] = base
         M = sp.csr_array((slope.data, (rows[slope.row], slope.col)), shape=(v0.size, self.n_parameters))
         return AffineMap(v0, M)
+
+    def _quadratic(self, expression: ca.MX) -> QuadraticMap:
+        """The objective's constant term ``c(p)`` as ``½ pᵀ H p + gᵀ p + c0`` when it is quadratic."""
+        zero_p = np.zeros(self.n_parameters)
+        if not self.n_parameters or not ca.depends_on(expression, self.p):
+            return QuadraticMap(float(ca.Function("c", [self.p], [expression])(zero_p)), None, None)
+        hess, grad = ca.hessian(expression, self.p)
+        if ca.depends_on(hess, self.p):
+            return QuadraticMap(0.0, None, None, ca.Function("offset", [self.p], [expression]))
+        c0, g0, h = ca.Function("offset", [self.p], [expression, grad, hess])(zero_p)
+        return QuadraticMap(float(c0), np.asarray(g0).ravel(), sp.csr_array(h.sparse()))
 
     # --- scaling ----------------------------------------------------------------------------
 
@@ -239,7 +267,7 @@ class Transcription:
         g0 = self.g0_map(p)
         q, l, u = self.q_map(p), self.lower_map(p) - g0, self.upper_map(p) - g0
         lb, ub = self.lb_map(p), self.ub_map(p)
-        offset = float(self.offset_function(p))
+        offset = self.offset_map(p)
         if not scaled:
             return {"q": q, "l": l, "u": u, "lb": lb, "ub": ub, "offset": offset}
         d, r, s = self.column_scale, self.row_scale, self.objective_scale

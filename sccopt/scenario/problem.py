@@ -18,7 +18,8 @@ from sccopt.errors import ProblemFileError
 from sccopt.scenario.schema import REQUIRED, Key, validate_table
 
 DEFAULT_PROBLEM = "default.toml"
-CONTROLLER_TYPES = ("thermostat",)
+CONTROLLER_TYPES = ("thermostat", "lp_mpc", "quadratic_mpc")
+MPC_KEYS = ("horizon_h", "gamma", "backend", "backend_options", "fallback_weight")
 
 
 def _iso_datetime(value: str) -> str | None:
@@ -116,7 +117,17 @@ SECTIONS: dict[str, dict[str, Key]] = {
         "name": Key("str", doc="label in results and reports (letters, digits, _ and -)"),
         "type": Key("str", choices=CONTROLLER_TYPES, doc="controller type"),
         "step_s": Key("float", default=None, positive=True,
-                      doc="control period, s (default: the plant step for the thermostat)"),
+                      doc="control period, s (default: the plant step for the thermostat, 300 for MPC)"),
+        "horizon_h": Key("float", default=None, positive=True, high=168,
+                         doc="MPC prediction horizon, h (default 12; a whole number of control steps)"),
+        "gamma": Key("float", default=None, low=0,
+                     doc="quadratic MPC comfort weight γ of Eq. 9, kWh per K² per step and building (default 1)"),
+        "backend": Key("str", default=None,
+                       doc="MPC solver backend or solver profile (default highs for lp_mpc, osqp for quadratic_mpc)"),
+        "backend_options": Key("table", default=None, doc="options passed to the backend"),
+        "fallback_weight": Key("float", default=None, positive=True,
+                               doc="penalty of the soft comfort bounds used when a step is infeasible, "
+                                   "kWh per K per step and building (default 1000)"),
     },
     "report": {
         "baseline": Key("str", default=None, doc="controller the savings are measured against "
@@ -205,6 +216,15 @@ def _check_controllers(controllers: list[dict], report: dict) -> None:
     duplicates = sorted({n for n in names if names.count(n) > 1})
     if duplicates:
         raise ProblemFileError(f"controller.name = {duplicates[0]!r} is used twice; names must be unique")
+    for i, c in enumerate(controllers):
+        if c["type"] == "thermostat":
+            given = [k for k in MPC_KEYS if c[k] is not None]
+            if given:
+                raise ProblemFileError(f"controller[{i}].{given[0]} is not allowed for type 'thermostat'; "
+                                       f"it applies to: {', '.join(CONTROLLER_TYPES[1:])}")
+        if c["type"] == "quadratic_mpc" and c["gamma"] == 0:
+            raise ProblemFileError(f"controller[{i}].gamma = 0 makes the quadratic MPC an LP; use type 'lp_mpc' "
+                                   "or a gamma > 0")
     baseline = report["baseline"]
     if baseline is not None and baseline not in names:
         raise ProblemFileError(f"report.baseline = {baseline!r} is not a controller; allowed: {', '.join(names)}")
@@ -219,3 +239,35 @@ def documented_keys() -> list[str]:
 
 
 __all__ = ["REQUIRED", "ProblemSpec", "load_problem", "parse_problem", "documented_keys"]
+
+
+def keys_markdown() -> str:
+    """The key tables of problems/README.md, generated from :data:`TOP` and :data:`SECTIONS`."""
+    def row(full: str, key: Key) -> str:
+        default = "required" if key.default is REQUIRED else ("–" if key.default is None else f"`{key.default!r}`")
+        extra = []
+        if key.low is not None and key.high is not None:
+            extra.append(f"{key.low} to {key.high}")
+        elif key.low is not None:
+            extra.append(f">= {key.low}")
+        elif key.high is not None:
+            extra.append(f"<= {key.high}")
+        if key.positive:
+            extra.append("> 0")
+        if key.choices:
+            extra.append("one of " + ", ".join(key.choices))
+        allowed = f" ({'; '.join(extra)})" if extra else ""
+        return f"| `{full}` | {key.kind} | {default} | {key.doc}{allowed} |"
+
+    header = "| key | type | default | meaning |\n|---|---|---|---|"
+    lines = ["Top level:", "", header]
+    lines += [row(k, v) for k, v in TOP.items() if v.kind not in ("table", "list[table]")]
+    titles = {"buildings.group": "[[buildings.group]]", "controller": "[[controller]]"}
+    for section, keys in SECTIONS.items():
+        lines += ["", f"### `{titles.get(section, f'[{section}]')}`", "", header]
+        lines += [row(f"{section}.{k}", v) for k, v in keys.items()]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(keys_markdown())

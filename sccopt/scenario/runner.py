@@ -94,9 +94,25 @@ def build_scenario(spec: ProblemSpec, weather_file: str | Path | None = None) ->
 
 def make_controller(config: dict) -> Controller:
     """A controller from its ``[[controller]]`` table."""
-    if config["type"] == "thermostat":
+    kind = config["type"]
+    if kind == "thermostat":
         return Thermostat(config["name"], step=config["step_s"])
-    raise ProblemFileError(f"controller.type = {config['type']!r} is not known")  # pragma: no cover
+    if kind in ("lp_mpc", "quadratic_mpc"):
+        from sccopt.control.mpc import BuildingMPC
+
+        def given(key, default):
+            return default if config[key] is None else config[key]
+
+        return BuildingMPC(
+            config["name"],
+            step=given("step_s", 300.0),
+            horizon=given("horizon_h", 12.0) * 3600.0,
+            comfort_weight=0.0 if kind == "lp_mpc" else given("gamma", 1.0),
+            backend=given("backend", "highs" if kind == "lp_mpc" else "osqp"),
+            backend_options=dict(given("backend_options", {})),
+            fallback_weight=given("fallback_weight", 1.0e3),
+        )
+    raise ProblemFileError(f"controller.type = {kind!r} is not known")  # pragma: no cover
 
 
 def run_scenario(scenario: Scenario, progress: bool | None = None) -> Results:

@@ -1,0 +1,114 @@
+"""Building MPC controllers: LP-MPC (the paper's Eq. 8) and quadratic MPC (Eq. 9).
+
+The problem is built once in :meth:`BuildingMPC.reset` and re-solved every control step with
+the new initial state, forecasts and comfort bounds. A step whose hard comfort bounds are
+infeasible (e.g. a bound the cooling capacity cannot reach) is re-solved with soft bounds and a
+large penalty; every step's status, iterations, solve time and fallback are recorded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sccopt.backends.base import SolveError
+from sccopt.control.base import ControlContext, Controller, Measurement
+from sccopt.control.building_problem import BuildingMPCProblem, building_mpc_problem
+from sccopt.errors import SccoptInputError
+from sccopt.ocp.grid import TimeGrid
+
+
+@dataclass
+class BuildingMPC(Controller):
+    """Model-predictive control of every building in one LP or QP.
+
+    Attributes
+    ----------
+    horizon : s, prediction horizon (a whole multiple of ``step``)
+    step : s, control step (default 300)
+    comfort_weight : γ of Eq. 9 in kWh/K² per step and building; 0 gives the LP-MPC
+    backend : backend name or solver profile (default HiGHS; e.g. "osqp" for the QP)
+    backend_options : options passed to the backend
+    fallback_weight : penalty of the soft-bound fallback, kWh per K per step and building
+    discretisation : name of the discretisation ("zoh" is exact for the RC model)
+    """
+
+    horizon: float = 12 * 3600.0
+    step: float | None = 300.0
+    comfort_weight: float = 0.0
+    backend: str = "highs"
+    backend_options: dict = field(default_factory=dict)
+    fallback_weight: float = 1.0e3
+    discretisation: str = "zoh"
+
+    def __post_init__(self) -> None:
+        step = 300.0 if self.step is None else float(self.step)
+        self.step = step
+        if not np.isfinite(self.horizon) or self.horizon < step:
+            raise SccoptInputError(f"controller {self.name!r}: horizon = {self.horizon} s is shorter than the "
+                                   f"control step ({step} s); a horizon >= the step is required")
+        ratio = self.horizon / step
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise SccoptInputError(f"controller {self.name!r}: horizon = {self.horizon} s is not a whole multiple "
+                                   f"of the control step ({step} s)")
+        if not np.isfinite(self.comfort_weight) or self.comfort_weight < 0:
+            raise SccoptInputError(f"controller {self.name!r}: gamma = {self.comfort_weight!r} is not allowed; "
+                                   "a number >= 0 is required")
+        self.n_steps = int(round(ratio))
+
+    def reset(self, context: ControlContext) -> None:
+        super().reset(context)
+        grid = TimeGrid(self.step, self.n_steps)
+        self.problem = building_mpc_problem(context.cluster, grid, comfort_weight=self.comfort_weight,
+                                            discretisation=self.discretisation)
+        self.solver = self.problem.ocp.solver(self.backend, **self.backend_options)
+        self._fallback: tuple[BuildingMPCProblem, object] | None = None
+
+    def parameter_values(self, measurement: Measurement, problem: BuildingMPCProblem) -> dict:
+        """Parameter values of one step: measured state, forecasts on the horizon's points."""
+        f = self.context.forecaster.window(measurement.time, self.n_steps + 1, self.step)
+        n = measurement.zone_temperature.size
+        bounds = f.comfort
+        row = lambda v: np.broadcast_to(np.asarray(v, dtype=float)[1:], (n, self.n_steps))  # noqa: E731
+        return {
+            problem.initial_wall: measurement.wall_temperature,
+            problem.initial_zone: measurement.zone_temperature,
+            problem.ambient: f.ambient_temperature[None, :],
+            problem.solar: f.solar_gain.T,
+            problem.internal: f.internal_gain.T,
+            problem.lower: row(bounds.lower),
+            problem.upper: row(bounds.upper),
+            problem.setpoint: row(bounds.setpoint),
+        }
+
+    def compute(self, measurement: Measurement) -> np.ndarray:
+        solution = self.solver.solve(self.parameter_values(measurement, self.problem))
+        fallback = False
+        if not solution.ok:
+            fallback = True
+            problem, solver = self._fallback_solver()
+            first = solution
+            solution = solver.solve(self.parameter_values(measurement, problem))
+            if not solution.ok:
+                raise SolveError(f"controller {self.name!r} at t = {measurement.time:.0f} s: the step ended "
+                                 f"{first.status.value} and the soft-bound fallback ended {solution.status.value} "
+                                 f"({solution.backend_status!r})", solution.result)
+        else:
+            problem = self.problem
+        self.record(status=solution.status.value, iterations=solution.iterations,
+                    solve_time=solution.timings["total"], objective=solution.objective, fallback=fallback)
+        return np.maximum(solution.value(problem.cooling)[:, 0], 0.0)
+
+    def _fallback_solver(self):
+        if self._fallback is None:
+            problem = building_mpc_problem(self.context.cluster, self.problem.grid,
+                                           comfort_weight=self.comfort_weight, discretisation=self.discretisation,
+                                           soft_comfort_weight=self.fallback_weight)
+            self._fallback = (problem, problem.ocp.solver(self.backend, **self.backend_options))
+        return self._fallback
+
+    def first_step_problem(self, measurement: Measurement):
+        """The canonical sparse LP/QP (SI units) this controller solves at ``measurement``."""
+        t = self.solver.transcription
+        return t.sparse_problem(t.parameter_vector(self.parameter_values(measurement, self.problem)))
