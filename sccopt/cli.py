@@ -39,7 +39,44 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("results", help="results file written by 'sccopt run'")
     plot.add_argument("-o", "--output-dir", default=".", help="directory for the PNG files (default: .)")
     plot.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+    export = sub.add_parser(
+        "export", help="export the first MPC step of a problem as a sparse LP/QP or a compiled solver",
+        description="Export the first step of an MPC controller (after the warm-up): the canonical sparse "
+                    "LP/QP as .npz (any) or MPS (LPs), or with --compiled a generated-C shared library.")
+    export.add_argument("problem", nargs="?", help="problem file (TOML) with an MPC controller")
+    export.add_argument("-o", "--output", required=True, help="output file (.npz/.mps) or, with --compiled, directory")
+    export.add_argument("--format", choices=("npz", "mps"), help="file format (default: from the file suffix)")
+    export.add_argument("--controller", help="MPC controller to export (default: the first)")
+    export.add_argument("--compiled", action="store_true", help="generate C code and compile a shared library")
+    export.add_argument("--backend", default="qrqp", help="backend of the compiled solver (default: qrqp)")
+    export.add_argument("--weather", help="weather file replacing the problem's")
+    export.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
     return parser
+
+
+def _export(args) -> int:
+    import sccopt
+    from sccopt.scenario.runner import first_step_problem
+
+    spec = sccopt.load_problem(args.problem)
+    if not args.compiled:
+        from sccopt.ocp.export import write_problem
+        from sccopt.results import check_output_path
+
+        check_output_path(args.output)
+    problem, controller = first_step_problem(sccopt.build_scenario(spec, args.weather), args.controller)
+    kind = "LP" if problem.is_lp else "QP"
+    if args.compiled:
+        from sccopt.codegen import export_compiled
+
+        export_compiled(problem, args.output, backend=args.backend)
+        print(f"compiled {kind} solver of {controller.name!r} ({problem.n_variables} variables, "
+              f"{problem.n_rows} rows, backend {args.backend}) in {args.output}")
+    else:
+        path = write_problem(problem, args.output, args.format)
+        print(f"{kind} of {controller.name!r}: {problem.n_variables} variables, {problem.n_rows} rows, "
+              f"{problem.A.nnz} nonzeros -> {path}")
+    return 0
 
 
 def _run(args) -> int:
@@ -80,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``sccopt`` command; returns the exit status."""
     parser = _parser()
     args = parser.parse_args(argv)
-    handler = {"run": _run, "report": _report, "plot": _plot}[args.command]
+    handler = {"run": _run, "report": _report, "plot": _plot, "export": _export}[args.command]
     try:
         return handler(args)
     except SccoptError as exc:

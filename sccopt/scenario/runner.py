@@ -11,10 +11,11 @@ import numpy as np
 from sccopt import __version__
 from sccopt.buildings import BuildingCluster
 from sccopt.buildings.population import Population, concatenate_populations, generate_population
-from sccopt.control import ComfortBounds, ComfortSchedule, Controller, Thermostat
+from sccopt.control import ComfortBounds, ComfortSchedule, ControlContext, Controller, Measurement, Thermostat
 from sccopt.disturbances import Weather, build_disturbances, read_weather, resolve_weather_path
 from sccopt.disturbances.spec import Disturbances
 from sccopt.errors import ProblemFileError
+from sccopt.ocp.canonical import SparseProblem
 from sccopt.results import Results
 from sccopt.scenario.problem import ProblemSpec, clock_hours
 from sccopt.sim import BuildingPlant, Forecaster, ForecastNoise, simulate
@@ -115,8 +116,33 @@ def make_controller(config: dict) -> Controller:
     raise ProblemFileError(f"controller.type = {kind!r} is not known")  # pragma: no cover
 
 
-def run_scenario(scenario: Scenario, progress: bool | None = None) -> Results:
-    """Spin up with the thermostat, then run every controller from the same initial state."""
+@dataclass
+class RunSetup:
+    """The series and initial state every controller of a scenario starts from.
+
+    Attributes
+    ----------
+    disturbances : the simulated period's disturbances (plant grid)
+    comfort : the simulated period's comfort bounds
+    ahead_disturbances, ahead_comfort : the same, extended by :data:`FORECAST_TAIL` for forecasts
+    initial_state : (n, 2) °C, [T_wall, T_zone] after the thermostat warm-up
+    noise : forecast errors, or None for perfect forecasts
+    """
+
+    disturbances: Disturbances
+    comfort: ComfortBounds
+    ahead_disturbances: Disturbances
+    ahead_comfort: ComfortBounds
+    initial_state: np.ndarray
+    noise: ForecastNoise | None
+
+    def forecaster(self, plant_step: float) -> Forecaster:
+        """A fresh forecaster over the simulated period and its tail."""
+        return Forecaster(self.ahead_disturbances, self.ahead_comfort, plant_step, self.noise)
+
+
+def prepare_run(scenario: Scenario, progress: bool | None = None) -> RunSetup:
+    """Build the disturbance and comfort series and spin the buildings up with the thermostat."""
     spec, step = scenario.spec, scenario.plant_step
     n_warm = int(round(spec.period["warmup_days"] * 86400.0 / step))
     n_main = scenario.n_steps
@@ -129,29 +155,55 @@ def run_scenario(scenario: Scenario, progress: bool | None = None) -> Results:
     warm, main = slice(0, n_warm), slice(n_warm, n_warm + n_main)
     ahead = slice(n_warm, n_warm + n_main + n_tail)
     cluster = scenario.cluster
-
-    first = comfort_all.setpoint[0]
-    state = np.full((cluster.n_buildings, 2), first)
+    state = np.full((cluster.n_buildings, 2), comfort_all.setpoint[0])
     if n_warm:
         d_warm = _window(every, warm, 0.0)
         c_warm = _comfort_window(comfort_all, warm)
         warm_run = simulate(cluster, BuildingPlant(cluster, d_warm, step), Forecaster(d_warm, c_warm, step),
                             Thermostat("warmup"), state, n_warm, progress=progress)
         state = warm_run.final_state
-
-    d_main = _window(every, main, n_warm * step)
-    d_ahead = _window(every, ahead, n_warm * step)
-    c_ahead = _comfort_window(comfort_all, ahead)
     noise = None
     if spec.forecast["noise"]:
         f = spec.forecast
         noise = ForecastNoise(f["ambient_std_c"], f["gain_relative_std"], f["seed"])
-    plant = BuildingPlant(cluster, d_main, step)
+    return RunSetup(_window(every, main, n_warm * step), _comfort_window(comfort_all, main),
+                    _window(every, ahead, n_warm * step), _comfort_window(comfort_all, ahead), state, noise)
+
+
+def first_step_problem(scenario: Scenario, controller_name: str | None = None) -> tuple[SparseProblem, Controller]:
+    """The canonical LP/QP (SI units) of an MPC controller's first step, after the warm-up.
+
+    ``controller_name`` picks the controller; default: the first MPC controller of the problem.
+    """
+    mpc = [c for c in scenario.spec.controllers if c["type"] != "thermostat"]
+    names = [c["name"] for c in mpc]
+    if not mpc:
+        raise ProblemFileError("the problem has no MPC controller to export (types lp_mpc, quadratic_mpc)")
+    if controller_name is None:
+        config = mpc[0]
+    elif controller_name in names:
+        config = mpc[names.index(controller_name)]
+    else:
+        raise ProblemFileError(f"controller = {controller_name!r} is not an MPC controller of the problem; "
+                               f"allowed: {', '.join(names)}")
+    setup = prepare_run(scenario, progress=False)
+    controller = make_controller(config)
+    controller.reset(ControlContext(scenario.cluster, scenario.plant_step, setup.forecaster(scenario.plant_step)))
+    state = setup.initial_state
+    return controller.first_step_problem(Measurement(0.0, state[:, 1].copy(), state[:, 0].copy())), controller
+
+
+def run_scenario(scenario: Scenario, progress: bool | None = None) -> Results:
+    """Spin up with the thermostat, then run every controller from the same initial state."""
+    spec, step = scenario.spec, scenario.plant_step
+    setup = prepare_run(scenario, progress)
+    cluster = scenario.cluster
+    plant = BuildingPlant(cluster, setup.disturbances, step)
     runs = {}
     for config in spec.controllers:
         controller = make_controller(config)
-        forecaster = Forecaster(d_ahead, c_ahead, step, noise)
-        runs[controller.name] = simulate(cluster, plant, forecaster, controller, state, n_main, progress=progress)
+        runs[controller.name] = simulate(cluster, plant, setup.forecaster(step), controller, setup.initial_state,
+                                         scenario.n_steps, progress=progress)
 
     baseline = spec.report["baseline"] or next(
         (c["name"] for c in spec.controllers if c["type"] == "thermostat"), "")
@@ -171,7 +223,7 @@ def run_scenario(scenario: Scenario, progress: bool | None = None) -> Results:
         "site_utc_offset_h": site.utc_offset_hours,
         "n_buildings": cluster.n_buildings,
     }
-    return Results(attributes, d_main.time, _comfort_window(comfort_all, main), d_main, cluster, runs)
+    return Results(attributes, setup.disturbances.time, setup.comfort, setup.disturbances, cluster, runs)
 
 
 def _window(d: Disturbances, window: slice, offset: float) -> Disturbances:

@@ -1,0 +1,125 @@
+"""The OCP builder end to end on the building MPC: solvers agree, re-solves persist, grids nest."""
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from sccopt.backends.base import SolveError, SolveStatus
+from sccopt.buildings import BuildingCluster
+from sccopt.control.building_problem import building_mpc_problem
+from sccopt.errors import SccoptInputError
+from sccopt.ocp.grid import MultiRateGrid, TimeGrid
+from sccopt.ocp.models import DescriptorModel
+from sccopt.ocp.problem import OptimalControlProblem
+
+
+def _values(problem, n, N, zone0=23.0, hot=33.0):
+    hours = np.arange(N + 1) * problem.grid.step / 3600.0
+    occupied = (hours[1:] >= 7) & (hours[1:] < 19)
+    setpoint = np.where(occupied, 22.22, 23.88)
+    half = np.where(occupied, 0.555, 1.11)
+    return {
+        "initial_wall": np.full(n, 24.5), "initial_zone": np.full(n, zone0),
+        "ambient": (hot - 6 * np.cos(2 * np.pi * (hours - 15) / 24))[None, :],
+        "solar": np.full((n, N + 1), 3e4), "internal": np.tile(np.where(np.r_[False, occupied], 6e4, 1.5e4), (n, 1)),
+        "lower": np.tile(setpoint - half, (n, 1)), "upper": np.tile(setpoint + half, (n, 1)),
+        "setpoint": np.tile(setpoint, (n, 1)),
+    }
+
+
+@pytest.fixture(scope="module")
+def cluster(request):
+    from sccopt.buildings.population import generate_population
+
+    return generate_population({"medium_office": 2}, seed=4).cluster
+
+
+def test_lp_mpc_objective_matches_linprog_on_the_export(cluster):
+    grid = TimeGrid(300.0, 288)  # one building day at 5-min steps
+    problem = building_mpc_problem(cluster, grid)
+    values = _values(problem, cluster.n_buildings, grid.n)
+    solution = problem.ocp.solver("highs").solve(values, require_optimal=True)
+    lp = problem.ocp.transcribe().sparse_problem(values).lp_form()
+    res = linprog(lp["c"], A_ub=lp["A_in"], b_ub=lp["b_in"], A_eq=lp["A_eq"], b_eq=lp["b_eq"],
+                  bounds=list(zip(lp["lb"], lp["ub"], strict=True)), method="highs-ipm")
+    assert res.status == 0
+    assert solution.objective == pytest.approx(res.fun + lp["offset"], rel=1e-6)
+    # the objective is the HVAC electric energy in kWh, recomputed from the cooling trajectory
+    u = solution.value(problem.cooling)
+    energy = (u.sum(axis=1) * grid.step / np.asarray(cluster.cop)).sum() / 3.6e6
+    assert solution.objective == pytest.approx(energy, rel=1e-9)
+    zone = solution.value(problem.zone)
+    assert np.all(zone[:, 1:] <= values["upper"] + 1e-6) and np.all(zone[:, 1:] >= values["lower"] - 1e-6)
+
+
+def test_scaling_does_not_change_the_solution(cluster):
+    grid = TimeGrid(300.0, 48)
+    problem = building_mpc_problem(cluster, grid)
+    values = _values(problem, cluster.n_buildings, grid.n)
+    scaled = problem.ocp.solver("highs", scaling="auto").solve(values, require_optimal=True)
+    plain = problem.ocp.solver("highs", scaling="none").solve(values, require_optimal=True)
+    assert scaled.objective == pytest.approx(plain.objective, rel=1e-7)
+
+
+def test_persistent_resolve_equals_fresh_solve(cluster):
+    grid = TimeGrid(300.0, 72)
+    problem = building_mpc_problem(cluster, grid)
+    solver = problem.ocp.solver("highs")
+    solver.solve(_values(problem, 2, grid.n), require_optimal=True)
+    new = _values(problem, 2, grid.n, zone0=22.0, hot=36.0)
+    warm = solver.solve(new, require_optimal=True)
+    fresh = problem.ocp.solver("highs").solve(new, require_optimal=True)
+    assert warm.objective == pytest.approx(fresh.objective, rel=1e-9)
+    assert solver.solves == 2
+
+
+def test_infeasible_step_is_reported_never_returned(cluster):
+    grid = TimeGrid(300.0, 12)
+    problem = building_mpc_problem(cluster, grid)
+    values = _values(problem, 2, grid.n)
+    values["upper"] = np.full((2, grid.n), 15.0)  # colder than the capacity can reach within an hour
+    values["lower"] = np.full((2, grid.n), 14.0)
+    solution = problem.ocp.solver("highs").solve(values)
+    assert solution.status is SolveStatus.INFEASIBLE and solution.y is None
+    with pytest.raises(SolveError, match="infeasible"):
+        solution.value(problem.cooling)
+    with pytest.raises(SolveError, match="infeasible"):
+        problem.ocp.solver("highs").solve(values, require_optimal=True)
+
+
+def test_multirate_hold_is_exact_and_coupling_is_sampled_on_the_fast_grid():
+    """A slow input drives a fast first-order system; the fast input is the slow one held."""
+    grid = MultiRateGrid.from_steps(slow_step=300.0, fast_step=10.0, n_slow=4)
+    ocp = OptimalControlProblem()
+    slow = ocp.control(1, grid.slow, "slow", lower=0.0, upper=1.0)
+    fast_x = ocp.state(1, grid.fast, "x", lower=-10, upper=10)
+    held = grid.hold(slow)
+    model = DescriptorModel(np.array([[-1.0 / 60.0]]), np.array([[1.0 / 60.0]]))
+    ocp.dynamics(model, fast_x, held, grid=grid.fast, method="implicit_euler")
+    ocp.subject_to(fast_x[:, 0] == 0.0)
+    target = ocp.parameter(1, grid.fast.n + 1, "target", value=np.linspace(0, 1, grid.fast.n + 1)[None, :])
+    ocp.add_cost(ca.sumsqr(fast_x - target))
+    solution = ocp.solver("osqp", eps_abs=1e-9, eps_rel=1e-9).solve(require_optimal=True)
+    u_slow = solution.value(slow).ravel()
+    u_fast = np.asarray(ca.Function("h", [ocp.transcribe().y], [held])(solution.y)).ravel()
+    np.testing.assert_array_equal(u_fast, np.repeat(u_slow, 30))  # held exactly, by construction
+    x = solution.value(fast_x).ravel()
+    # the fast states follow implicit Euler at 10 s with the held input
+    for k in range(grid.fast.n):
+        assert x[k + 1] == pytest.approx((x[k] + 10.0 / 60.0 * u_fast[k]) / (1 + 10.0 / 60.0), abs=1e-7)
+    assert grid.slow_points_on_fast().tolist() == [0, 30, 60, 90, 120]
+    with pytest.raises(SccoptInputError, match="does not divide"):
+        MultiRateGrid.from_steps(300.0, 7.0, 4)
+
+
+def test_dynamics_shape_errors(cluster):
+    ocp = OptimalControlProblem()
+    grid = TimeGrid(300.0, 4)
+    x = ocp.state(3, grid, "x")
+    u = ocp.control(1, grid, "u")
+    model = DescriptorModel(-np.eye(2), np.ones((2, 1)))
+    with pytest.raises(SccoptInputError, match=r"states has shape \(3, 5\); \(2, 5\) is required"):
+        ocp.dynamics(model, x, u, grid=grid)
+    with pytest.raises(SccoptInputError, match="gamma"):
+        building_mpc_problem(BuildingCluster.from_parameters([cluster.building(0)]), grid, comfort_weight=-1.0)
