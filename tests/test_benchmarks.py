@@ -17,3 +17,9 @@ def test_simulate_population_smoke(capsys):
     _load("simulate_population").main(["--buildings", "20", "--days", "0.1", "--repeat", "1"])
     out = capsys.readouterr().out
     assert "ns per building-step" in out and "ratio closed loop / bare loop" in out
+
+
+def test_build_and_resolve_smoke(capsys):
+    _load("build_and_resolve").main(["--buildings", "4", "--horizon-h", "2", "--resolves", "2", "--opti-solves", "1"])
+    out = capsys.readouterr().out
+    assert "ratio sccopt / bare highspy" in out and "speed-up of sccopt re-solve over Opti" in out
