@@ -1,0 +1,76 @@
+"""Pluggable discretisation strategies: a continuous model becomes residuals on a time grid.
+
+``get_discretisation("bdf", order=3)`` (or ``"bdf3"``), ``get_discretisation("radau", degree=2)``,
+... returns a :class:`Discretisation`; see docs/discretisations.md for formulas and orders.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+from sccopt.errors import SccoptInputError
+from sccopt.ocp.discretisation.base import Discretisation, NewVariable
+from sccopt.ocp.discretisation.bdf import BDF, bdf_coefficients
+from sccopt.ocp.discretisation.collocation import LegendreCollocation, RadauCollocation
+from sccopt.ocp.discretisation.euler import ExplicitEuler, ImplicitEuler
+from sccopt.ocp.discretisation.trapezoid import Trapezoid
+from sccopt.ocp.discretisation.zoh import ZeroOrderHold, zoh_matrices
+
+__all__ = [
+    "BDF", "Discretisation", "ExplicitEuler", "ImplicitEuler", "LegendreCollocation", "NewVariable",
+    "RadauCollocation", "Trapezoid", "ZeroOrderHold", "bdf_coefficients", "get_discretisation", "zoh_matrices",
+]
+
+_METHODS: dict[str, tuple[type[Discretisation], tuple[str, ...]]] = {
+    "zoh": (ZeroOrderHold, ()),
+    "explicit_euler": (ExplicitEuler, ()),
+    "implicit_euler": (ImplicitEuler, ()),
+    "trapezoid": (Trapezoid, ()),
+    "bdf": (BDF, ("order",)),
+    "radau": (RadauCollocation, ("degree",)),
+    "legendre": (LegendreCollocation, ("degree",)),
+}
+
+NAMES = tuple(_METHODS) + ("bdf1", "...", "bdf6")
+
+
+def get_discretisation(spec: str | Discretisation, **options: Any) -> Discretisation:
+    """The discretisation named ``spec`` (or ``spec`` itself if it is already one).
+
+    Parameters
+    ----------
+    spec : str or Discretisation
+        ``"zoh"``, ``"explicit_euler"``, ``"implicit_euler"``, ``"trapezoid"``, ``"bdf"`` (or
+        ``"bdf1"``..``"bdf6"``), ``"radau"``, ``"legendre"``; or an instance, returned as is.
+    **options
+        ``order`` (1–6, default 2) for BDF; ``degree`` (>= 1, default 3) for collocation.
+
+    Raises
+    ------
+    SccoptInputError
+        For an unknown name (the message lists the allowed names), an option the method does not
+        take, or an option value out of range.
+    """
+    if isinstance(spec, Discretisation):
+        if options:
+            raise SccoptInputError(
+                f"get_discretisation: options {sorted(options)} given with the instance {spec!r}; "
+                f"configure the instance instead")
+        return spec
+    if not isinstance(spec, str):
+        raise SccoptInputError(f"discretisation = {spec!r} is neither a name nor a Discretisation")
+    name = spec.strip().lower()
+    match = re.fullmatch(r"bdf(\d+)", name)
+    if match:
+        if "order" in options and int(options["order"]) != int(match.group(1)):
+            raise SccoptInputError(f"discretisation = {spec!r} conflicts with order = {options['order']!r}")
+        name, options = "bdf", {**options, "order": int(match.group(1))}
+    if name not in _METHODS:
+        raise SccoptInputError(f"discretisation = {spec!r} is not known; allowed: {', '.join(NAMES)}")
+    cls, allowed = _METHODS[name]
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise SccoptInputError(
+            f"discretisation {name!r} does not take option(s) {unknown}; allowed: {list(allowed) or 'none'}")
+    return cls(**options)
