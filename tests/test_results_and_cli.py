@@ -134,7 +134,8 @@ def test_cli_unknown_controller_type(tmp_path, capsys):
     problem.write_text(SMALL.replace('name = "slow_thermostat"\ntype = "thermostat"',
                                      'name = "slow_thermostat"\ntype = "mpc_magic"'))
     assert main(["run", str(problem), "-o", str(tmp_path / "x.h5")]) == 2
-    assert "controller[1].type = 'mpc_magic' is not known; allowed: thermostat, lp_mpc, quadratic_mpc" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "controller[1].type = 'mpc_magic' is not known; allowed: thermostat, lp_mpc, quadratic_mpc" in err
     assert not (tmp_path / "x.h5").exists()
 
 

@@ -37,8 +37,8 @@ def test_exported_matrices_reproduce_casadi_values(quadratic, scaled):
     assert t.problem_class == ("qp" if quadratic else "lp")
     f = sum((e for _, e in ocp.cost_terms), ca.MX(0))
     g = ca.vertcat(*[c.expression for c in ocp.constraints])
-    lower = ca.vertcat(*[ca.MX(c.lower) if isinstance(c.lower, ca.MX) else ca.DM(np.broadcast_to(c.lower, (c.expression.numel(),)))
-                         for c in ocp.constraints])
+    lower = ca.vertcat(*[ca.MX(c.lower) if isinstance(c.lower, ca.MX)
+                         else ca.DM(np.broadcast_to(c.lower, (c.expression.numel(),))) for c in ocp.constraints])
     evaluate = ca.Function("e", [t.y, t.p], [f, g, lower])
     for _ in range(3):
         y = rng.normal(size=t.n_variables) * 10

@@ -14,11 +14,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from sccopt.errors import SccoptError
+from sccopt.errors import SccoptError, SccoptInputError
 from sccopt.ocp.canonical import SparseProblem
 
 
-class SolveStatus(str, enum.Enum):
+class SolveStatus(enum.StrEnum):
     """Outcome of a solve, common to all backends (the backend's own status is kept too)."""
 
     OPTIMAL = "optimal"
@@ -90,7 +90,7 @@ class Backend(ABC):
         """Hand the whole problem to the native solver (matrices and vectors)."""
 
     @abstractmethod
-    def update(self, *, q=None, l=None, u=None, lb=None, ub=None, offset=None) -> None:
+    def update(self, *, q=None, l=None, u=None, lb=None, ub=None, offset=None) -> None:  # noqa: E741
         """Change vectors only; ``None`` keeps a vector as it is."""
 
     @abstractmethod
@@ -101,3 +101,30 @@ class Backend(ABC):
     def available(cls) -> bool:
         """True if the backend's native library can be imported on this machine."""
         return True
+
+    # Helpers shared by the backends (additive: the abstract interface above is unchanged).
+
+    def _accept(self, problem: SparseProblem) -> None:
+        """Check that this backend takes ``problem``'s class (LP or QP) and record it."""
+        kind = "lp" if problem.is_lp else "qp"
+        if kind not in self.problem_classes:
+            raise SccoptInputError(
+                f"backend = {self.name!r} cannot solve a {kind.upper()}; it takes "
+                f"{', '.join(sorted(c.upper() for c in self.problem_classes))} only"
+            )
+        self.problem = problem
+
+    def _apply_update(self, **vectors: Any) -> dict[str, Any]:
+        """Record a vector update on :attr:`problem` (shapes checked); return the given vectors."""
+        if self.problem is None:
+            raise SccoptInputError(f"backend {self.name!r}: update() before setup() is not allowed; call setup first")
+        given = {key: (float(value) if key == "offset" else np.asarray(value, dtype=float).ravel())
+                 for key, value in vectors.items() if value is not None}
+        self.problem = self.problem.with_vectors(**given)
+        return given
+
+    def _require_setup(self) -> SparseProblem:
+        """The current problem; raises if :meth:`setup` has not been called."""
+        if self.problem is None:
+            raise SccoptInputError(f"backend {self.name!r}: solve() before setup() is not allowed; call setup first")
+        return self.problem
