@@ -16,8 +16,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 import time
 from datetime import datetime
 
@@ -25,27 +23,13 @@ import casadi as ca
 import highspy
 import numpy as np
 
+from sccopt.backends.highs import quiet_highs
 from sccopt.buildings.population import generate_population
 from sccopt.control.building_problem import building_mpc_problem, permuted_cluster_model
 from sccopt.control.comfort import ComfortSchedule
 from sccopt.disturbances import build_disturbances, read_weather, resolve_weather_path
 from sccopt.ocp.export import highs_lp
 from sccopt.ocp.grid import TimeGrid
-
-
-def quiet_highs() -> highspy.Highs:
-    """A Highs object without its start-up banner (printed by the constructor)."""
-    sys.stdout.flush()
-    saved, null = os.dup(1), os.open(os.devnull, os.O_WRONLY)
-    os.dup2(null, 1)
-    try:
-        h = highspy.Highs()
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(null)
-    h.setOptionValue("output_flag", False)
-    return h
 
 
 def forecast_values(problem, dist, comfort, k0: int, ratio: int, n: int, N: int, state) -> dict:

@@ -66,11 +66,19 @@ class BuildingMPC(Controller):
         self._fallback: tuple[BuildingMPCProblem, object] | None = None
 
     def parameter_values(self, measurement: Measurement, problem: BuildingMPCProblem) -> dict:
-        """Parameter values of one step: measured state, forecasts on the horizon's points."""
-        f = self.context.forecaster.window(measurement.time, self.n_steps + 1, self.step)
+        """Parameter values of one step: measured state, forecasts on the horizon's points.
+
+        The comfort bound at point ``t_k`` is the band in force just before it (over the last plant
+        step of the interval ``(t_{k-1}, t_k]``).
+        """
+        forecaster = self.context.forecaster
+        f = forecaster.window(measurement.time, self.n_steps + 1, self.step)
         n = measurement.zone_temperature.size
-        bounds = f.comfort
-        row = lambda v: np.broadcast_to(np.asarray(v, dtype=float)[1:], (n, self.n_steps))  # noqa: E731
+        # the band in force over the interval that ends at each point (its last plant step),
+        # so that a schedule change at a point does not relax the interval before it
+        late = measurement.time + self.step - forecaster.plant_step
+        bounds = forecaster.window(late, self.n_steps, self.step).comfort
+        row = lambda v: np.broadcast_to(np.asarray(v, dtype=float), (n, self.n_steps))  # noqa: E731
         return {
             problem.initial_wall: measurement.wall_temperature,
             problem.initial_zone: measurement.zone_temperature,

@@ -96,8 +96,9 @@ def _write_mps(problem: SparseProblem, path: Path) -> None:
 
     if not problem.is_lp:
         raise SccoptInputError("MPS export takes LPs; this problem is a QP (export it as npz)")
-    h = highspy.Highs()
-    h.setOptionValue("output_flag", False)
+    from sccopt.backends.highs import quiet_highs
+
+    h = quiet_highs()
     status = h.passModel(highs_lp(problem))
     if status == highspy.HighsStatus.kError:
         raise SccoptInputError("HiGHS rejected the LP while writing MPS")

@@ -1,0 +1,130 @@
+"""OSQP (ADMM for convex QPs and LPs), set up once: updates keep the KKT factorisation.
+
+OSQP sees :meth:`~sccopt.ocp.canonical.SparseProblem.osqp_form` (variable bounds stacked under
+``A`` as identity rows). :meth:`OsqpBackend.update` passes the new ``q`` and the stacked ``l, u``
+to ``OSQP.update``, which changes vectors only; the matrices and their factorisation stay, and the
+next solve warm-starts from the previous primal and dual iterates.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, ClassVar
+
+import numpy as np
+import scipy.sparse as sp
+
+from sccopt.backends.base import Backend, BackendResult, SolveStatus
+from sccopt.errors import SccoptInputError
+from sccopt.ocp.canonical import SparseProblem
+
+#: Defaults (tight enough that OSQP's objective agrees with HiGHS's to 1e-6 on the well-scaled
+#: MPC problems of the tests; polishing recovers the active set's exact solution).
+DEFAULT_OPTIONS: dict[str, Any] = {"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": True,
+                                   "max_iter": 200_000, "verbose": False, "warm_starting": True}
+#: How ``solved inaccurate`` is treated: optimal if True (result flagged in
+#: ``info["inaccurate"]``), ITERATION_LIMIT otherwise. Set with the option ``accept_inaccurate``.
+ACCEPT_INACCURATE = False
+
+
+class OsqpBackend(Backend):
+    """OSQP with a persistent solver object.
+
+    Options are OSQP settings (``eps_abs``, ``eps_rel``, ``polishing``, ``max_iter``,
+    ``time_limit`` in s, ``rho``, ``scaling``, ...) plus ``accept_inaccurate`` (bool, default
+    False: ``solved inaccurate`` is reported as ITERATION_LIMIT with the iterate in
+    ``info["y_inaccurate"]``; True reports it OPTIMAL with ``info["inaccurate"] = True``).
+    Unknown settings raise :class:`~sccopt.errors.SccoptInputError`. Duals are OSQP's ``y`` for
+    the rows of ``A`` (positive on an active upper bound).
+    """
+
+    name: ClassVar[str] = "osqp"
+    problem_classes: ClassVar[frozenset[str]] = frozenset({"lp", "qp"})
+
+    def __init__(self, **options: Any) -> None:
+        merged = {**DEFAULT_OPTIONS, **options}
+        self.accept_inaccurate = bool(merged.pop("accept_inaccurate", ACCEPT_INACCURATE))
+        super().__init__(**merged)
+        self._solver = None
+
+    @classmethod
+    def available(cls) -> bool:
+        """True if osqp imports."""
+        try:
+            import osqp  # noqa: F401
+        except ImportError:
+            return False
+        return True
+
+    def setup(self, problem: SparseProblem) -> None:
+        """Build the OSQP solver (scaling, factorisation) for ``problem``."""
+        import osqp
+
+        self._accept(problem)
+        form = problem.osqp_form()
+        solver = osqp.OSQP()
+        try:
+            solver.setup(_csc32(form["P"]), form["q"], _csc32(form["A"]), form["l"], form["u"], **self.options)
+        except ValueError as error:
+            if "settings" not in str(error).lower():
+                raise
+            raise SccoptInputError(f"OSQP options: {error}; allowed: the OSQP settings (eps_abs, eps_rel, "
+                                   "polishing, max_iter, time_limit, rho, ...) and accept_inaccurate") from None
+        self._solver = solver
+
+    def update(self, *, q=None, l=None, u=None, lb=None, ub=None, offset=None) -> None:  # noqa: E741
+        """Pass the changed vectors to ``OSQP.update`` (the factorisation is kept)."""
+        self._require_setup()
+        new = self._apply_update(q=q, l=l, u=u, lb=lb, ub=ub, offset=offset)
+        p = self.problem
+        vectors: dict[str, np.ndarray] = {}
+        if "q" in new:
+            vectors["q"] = p.q
+        if new.keys() & {"l", "u", "lb", "ub"}:
+            vectors["l"] = np.concatenate([p.l, p.lb])
+            vectors["u"] = np.concatenate([p.u, p.ub])
+        if vectors:
+            self._solver.update(**vectors)
+
+    def solve(self, warm_start: np.ndarray | None = None) -> BackendResult:
+        """Run ADMM from the previous iterates (or from ``warm_start`` as the primal start)."""
+        import osqp
+
+        problem = self._require_setup()
+        if warm_start is not None:
+            x = np.asarray(warm_start, dtype=float).ravel()
+            if x.shape != (problem.n_variables,):
+                raise SccoptInputError(f"warm_start has shape {x.shape}; ({problem.n_variables},) is required")
+            self._solver.warm_start(x=x)
+        started = time.perf_counter()
+        result = self._solver.solve(raise_error=False)
+        elapsed = time.perf_counter() - started
+        status_value, text = result.info.status_val, result.info.status
+        codes = osqp.SolverStatus
+        info: dict[str, Any] = {"polish_status": int(result.info.status_polish)}
+        iterations = int(result.info.iter)
+        if status_value == codes.OSQP_SOLVED or (status_value == codes.OSQP_SOLVED_INACCURATE
+                                                 and self.accept_inaccurate):
+            info["inaccurate"] = status_value != codes.OSQP_SOLVED
+            y = np.array(result.x)
+            return BackendResult(SolveStatus.OPTIMAL, text, y, problem.objective(y), iterations, elapsed,
+                                 duals=np.array(result.y[: problem.n_rows]), info=info)
+        common = {codes.OSQP_PRIMAL_INFEASIBLE: SolveStatus.INFEASIBLE,
+                  codes.OSQP_PRIMAL_INFEASIBLE_INACCURATE: SolveStatus.INFEASIBLE,
+                  codes.OSQP_DUAL_INFEASIBLE: SolveStatus.UNBOUNDED,
+                  codes.OSQP_DUAL_INFEASIBLE_INACCURATE: SolveStatus.UNBOUNDED,
+                  codes.OSQP_SOLVED_INACCURATE: SolveStatus.ITERATION_LIMIT,
+                  codes.OSQP_MAX_ITER_REACHED: SolveStatus.ITERATION_LIMIT,
+                  codes.OSQP_TIME_LIMIT_REACHED: SolveStatus.TIME_LIMIT}.get(status_value, SolveStatus.ERROR)
+        if status_value in (codes.OSQP_SOLVED_INACCURATE, codes.OSQP_MAX_ITER_REACHED):
+            info["y_inaccurate"] = np.array(result.x)
+        return BackendResult(common, text, None, float("nan"), iterations, elapsed, info=info)
+
+
+def _csc32(matrix) -> sp.csc_matrix:
+    """A csc_matrix with int32 indices, as OSQP's C interface wants (no conversion warning)."""
+    out = sp.csc_matrix(matrix, dtype=float)
+    out.sort_indices()
+    out.indices = out.indices.astype(np.int32)
+    out.indptr = out.indptr.astype(np.int32)
+    return out

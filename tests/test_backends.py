@@ -1,0 +1,261 @@
+"""Backends against each other on a one-building LP/QP-MPC built here in scipy.sparse.
+
+The MPC (24 h, 5-min steps, ZOH of the 2R2C model) is scaled as a backend should see it:
+temperatures in K from 22 °C, cooling as a fraction of the building's capacity, cost in kWh of
+electricity. The independent truths are HiGHS's simplex optimum (agreement across algorithms:
+ADMM, interior point, active set, Ipopt) and feasibility checked by ``SparseProblem.violation``.
+"""
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from sccopt.backends import (
+    SolveError,
+    SolveStatus,
+    available_backends,
+    get_backend,
+    load_profile,
+    require_optimal,
+    solve_problem,
+)
+from sccopt.buildings import archetype
+from sccopt.buildings.rc_model import continuous_matrices, zoh_discretise
+from sccopt.errors import SccoptInputError
+from sccopt.ocp.canonical import sparse_problem
+
+STEP = 300.0
+T_REF = 22.0
+ROOT = Path(__file__).resolve().parents[1]
+#: qpOASES needs seconds on 288 steps: it gets the same problem on a 6-h afternoon horizon.
+SHORT = {"qpoases"}
+
+
+def forecast(n, start, params):
+    """Synthetic disturbances w = [T_amb °C, Q_sol W, Q_int W] and occupancy at steps start..start+n-1."""
+    hour = ((np.arange(n) + start) * STEP / 3600.0) % 24
+    t_amb = 28.0 + 7.0 * np.sin(2 * np.pi * (hour - 9.0) / 24.0)
+    q_sol = 0.15 * params.cooling_capacity * np.clip(np.sin(np.pi * (hour - 6.0) / 12.0), 0, None)
+    occupied = (hour >= 7) & (hour < 19)
+    q_int = params.floor_area * np.where(occupied, 15.0, 3.0)
+    return np.column_stack([t_amb, q_sol, q_int]), occupied
+
+
+def mpc_problem(params, *, gamma=0.0, x0=(24.0, 23.5), start=0, n=288, ambient_shift=0.0):
+    """y = [x_0..x_n (T_wall, T_zone in K from T_REF), u_0..u_{n-1} (fraction of capacity)]."""
+    a, b_u, b_w = continuous_matrices(params)
+    a_d, b_d = zoh_discretise(a, np.hstack([b_u, b_w]), STEP)
+    b_frac, b_dist = b_d[:, 0] * params.cooling_capacity, b_d[:, 1:]
+    w, occupied = forecast(n + 1, start, params)
+    w[:, 0] += ambient_shift
+    nx = 2 * (n + 1)
+    rows, cols, vals = [], [], []
+    for k in range(n):
+        for i in range(2):
+            r = 2 * k + i
+            rows += [r, r, r, r]
+            cols += [2 * (k + 1) + i, 2 * k, 2 * k + 1, nx + k]
+            vals += [1.0, -a_d[i, 0], -a_d[i, 1], -b_frac[i]]
+    A = sp.csc_array((vals, (rows, cols)), shape=(2 * n, nx + n))
+    # x_{k+1} - T_REF = A_d (x_k - T_REF) + b u_k + B_w w_k + (A_d - I) T_REF
+    rhs = (w[:n] @ b_dist.T + (a_d - np.eye(2)) @ np.full(2, T_REF)).ravel()
+    setpoint = np.where(occupied[1:], 22.22, 23.88) - T_REF
+    half_band = np.where(occupied[1:], 0.555, 1.11)
+    lb, ub = np.full(nx + n, -np.inf), np.full(nx + n, np.inf)
+    lb[:2] = ub[:2] = np.asarray(x0) - T_REF
+    lb[3:nx:2], ub[3:nx:2] = setpoint - half_band, setpoint + half_band
+    lb[nx:], ub[nx:] = 0.0, 1.0
+    q = np.zeros(nx + n)
+    q[nx:] = params.cooling_capacity / 1e3 / params.cop * STEP / 3600.0  # kWh per step at full power
+    P, offset = None, 0.0
+    if gamma:
+        diagonal = np.zeros(nx + n)
+        diagonal[3:nx:2] = 2 * gamma
+        P = sp.diags_array(diagonal, format="csc")
+        q[3:nx:2] -= 2 * gamma * setpoint
+        offset = gamma * float(setpoint @ setpoint)
+    return sparse_problem(P, q, A, rhs, rhs, lb, ub, offset)
+
+
+@pytest.fixture(scope="module")
+def building():
+    return archetype("medium_office").building()[0]
+
+
+def _horizon(name):
+    return {"start": 144, "n": 72} if name in SHORT else {}
+
+
+def _solve(name, problem):
+    backend = get_backend(name)
+    backend.setup(problem)
+    return backend.solve()
+
+
+LP_BACKENDS = available_backends("lp")
+QP_BACKENDS = available_backends("qp")
+
+
+def test_the_expected_backends_are_registered_and_installed():
+    assert {"highs", "osqp", "clarabel", "ipopt", "linprog"} <= set(LP_BACKENDS)
+    assert "linprog" not in QP_BACKENDS and "osqp" in QP_BACKENDS
+
+
+@pytest.mark.parametrize("name", LP_BACKENDS)
+def test_lp_objective_agrees_with_highs(name, building):
+    problem = mpc_problem(building, **_horizon(name))
+    reference = require_optimal(_solve("highs", problem))
+    result = _solve(name, problem)
+    assert result.status is SolveStatus.OPTIMAL, result.backend_status
+    assert reference.objective > 100.0  # the day needs cooling: not a trivial zero
+    assert result.objective == pytest.approx(reference.objective, rel=1e-6)
+    assert problem.violation(result.y) < 1e-5
+
+
+@pytest.mark.parametrize("name", QP_BACKENDS)
+def test_qp_objective_agrees_with_highs(name, building):
+    problem = mpc_problem(building, gamma=5.0, **_horizon(name))
+    assert not problem.is_lp
+    reference = require_optimal(_solve("highs", problem))
+    result = _solve(name, problem)
+    assert result.status is SolveStatus.OPTIMAL, result.backend_status
+    assert result.objective == pytest.approx(reference.objective, rel=1e-4)
+    assert problem.violation(result.y) < 1e-5
+
+
+@pytest.mark.parametrize(("name", "gamma"), [(name, gamma) for name in LP_BACKENDS for gamma in (0.0, 5.0)
+                                             if gamma == 0.0 or name in QP_BACKENDS])
+def test_update_then_solve_equals_a_fresh_backend(name, gamma, building):
+    horizon = {"start": 144, "n": 72} if name in SHORT else {"start": 96, "n": 144}
+    first = mpc_problem(building, gamma=gamma, **horizon)
+    moved = mpc_problem(building, gamma=gamma, x0=(23.0, 22.6), ambient_shift=1.5, **horizon)
+    moved = moved.with_vectors(q=moved.q * 1.1, offset=moved.offset * 1.1)
+    backend = get_backend(name)
+    backend.setup(first)
+    require_optimal(backend.solve())
+    backend.update(q=moved.q, l=moved.l, u=moved.u, lb=moved.lb, ub=moved.ub, offset=moved.offset)
+    warm = require_optimal(backend.solve())
+    fresh = require_optimal(_solve(name, moved))
+    assert warm.objective == pytest.approx(fresh.objective, rel=1e-6)
+    assert abs(warm.objective - _solve("highs", first).objective) > 1.0  # the update changed the answer
+    assert moved.violation(warm.y) < 1e-5
+    if gamma:  # the zone temperatures are unique (strictly convex in them)
+        zone = slice(3, 2 * (horizon["n"] + 1), 2)
+        np.testing.assert_allclose(warm.y[zone], fresh.y[zone], atol=1e-3)
+
+
+def test_highs_warm_resolve_takes_fewer_simplex_iterations(building):
+    first = mpc_problem(building, start=96, n=144)
+    moved = mpc_problem(building, start=97, n=144, x0=(24.2, 23.7))  # the next MPC step: shifted forecast
+    persistent = get_backend("highs_simplex")
+    persistent.setup(first)
+    cold_first = require_optimal(persistent.solve())
+    persistent.update(l=moved.l, u=moved.u, lb=moved.lb, ub=moved.ub)
+    warm = require_optimal(persistent.solve())
+    cold = require_optimal(_solve("highs_simplex", moved))
+    assert warm.objective == pytest.approx(cold.objective, rel=1e-9)
+    assert cold.iterations > 20 and cold_first.iterations > 20
+    assert warm.iterations < cold.iterations / 2
+
+
+@pytest.mark.parametrize("name", LP_BACKENDS)
+def test_infeasible_comfort_is_reported_infeasible(name, building):
+    """35 °C at t0 and T_zone ≤ 24.99 °C one step later: full capacity cools ~2 K per step."""
+    problem = mpc_problem(building, x0=(30.0, 35.0), start=144, n=72)
+    options = {"proxqp": {"max_iter": 100}} if name == "proxqp" else {}
+    backend = get_backend(name, **options)
+    backend.setup(problem)
+    result = backend.solve()
+    assert result.status is not SolveStatus.OPTIMAL and result.y is None and np.isnan(result.objective)
+    assert result.backend_status  # the backend's own text is kept
+    if name != "proxqp":  # ProxQP has no infeasibility detection: it stops at its iteration limit
+        assert result.status is SolveStatus.INFEASIBLE, result.backend_status
+    with pytest.raises(SolveError, match=re.escape(repr(result.backend_status))):
+        require_optimal(result)
+
+
+@pytest.mark.parametrize("name", LP_BACKENDS)
+def test_unbounded_lp(name):
+    """min -y0 - y1 with y0 = y1 >= 0 goes to minus infinity."""
+    problem = sparse_problem(None, [-1.0, -1.0], [[1.0, -1.0]], [0.0], [0.0], [0.0, 0.0], None)
+    options = {"proxqp": {"max_iter": 100}} if name == "proxqp" else {}
+    backend = get_backend(name, **options)
+    backend.setup(problem)
+    result = backend.solve()
+    assert result.y is None and result.status is not SolveStatus.OPTIMAL
+    if name == "daqp":
+        assert result.status is SolveStatus.ITERATION_LIMIT  # DAQP cycles to its limit
+    elif name == "proxqp":
+        assert result.status is SolveStatus.ITERATION_LIMIT
+    else:
+        assert result.status is SolveStatus.UNBOUNDED, result.backend_status
+
+
+def test_registry_errors(building):
+    with pytest.raises(SccoptInputError, match="'gurobi' is not allowed; backends: highs, osqp"):
+        get_backend("gurobi")
+    able = "highs, osqp, clarabel, qpoases, daqp, proxqp, casadi_osqp, ipopt"
+    with pytest.raises(SccoptInputError, match=f"cannot solve a QP; backends that can: {able}$"):
+        get_backend("linprog", problem_class="qp")
+    qp = mpc_problem(building, gamma=1.0, n=12)
+    with pytest.raises(SccoptInputError, match="cannot solve a QP"):
+        solve_problem(qp, "linprog")
+    with pytest.raises(SccoptInputError, match="problem_class = 'milp'"):
+        available_backends("milp")
+    with pytest.raises(SccoptInputError, match="HiGHS option simplex_magic = 3"):
+        get_backend("highs", simplex_magic=3)
+    with pytest.raises(SccoptInputError, match="HiGHS option solver = 'bogus'"):
+        get_backend("highs", solver="bogus")
+    with pytest.raises(SccoptInputError, match="Clarabel option tol_magic"):
+        get_backend("clarabel", tol_magic=1.0)
+    with pytest.raises(SccoptInputError, match="linprog option bland"):
+        get_backend("linprog", bland=True)
+    with pytest.raises(SccoptInputError, match="OSQP options"):
+        get_backend("osqp", eps_magic=1.0).setup(qp)
+
+
+def test_profile_errors(tmp_path):
+    bad_key = tmp_path / "bad.toml"
+    bad_key.write_text('backend = "highs"\nsolvr = "simplex"\n')
+    with pytest.raises(SccoptInputError, match="key 'solvr' is not allowed; allowed keys: backend"):
+        get_backend(bad_key)
+    bad_backend = tmp_path / "nope.toml"
+    bad_backend.write_text('backend = "cplex"\n')
+    with pytest.raises(SccoptInputError, match="backend = 'cplex' is not allowed"):
+        get_backend(bad_backend)
+    bad_option = tmp_path / "opt.toml"
+    bad_option.write_text('backend = "highs"\n[options]\nsimplex_magic = 1\n')
+    with pytest.raises(SccoptInputError, match="simplex_magic"):
+        get_backend(bad_option)
+    with pytest.raises(SccoptInputError, match="not found"):
+        load_profile(tmp_path / "missing.toml")
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "solvers").glob("*.toml")), ids=lambda p: p.stem)
+def test_every_shipped_profile_loads_and_a_backend_named_profile_states_the_defaults(path):
+    profile = load_profile(path)
+    backend = get_backend(path)
+    assert backend.name == profile.backend
+    # by name: a registry name gives the backend's defaults, which solvers/NAME.toml must state;
+    # any other name finds the same profile file
+    assert get_backend(path.stem).options == backend.options
+
+
+def test_solve_problem_and_profile_override(building):
+    problem = mpc_problem(building, start=144, n=72)
+    via_ipm = solve_problem(problem, "highs_ipm")
+    via_simplex = solve_problem(problem, "highs_simplex", time_limit=60.0)
+    assert via_ipm.ok and via_simplex.ok
+    assert via_ipm.objective == pytest.approx(via_simplex.objective, rel=1e-6)
+    assert get_backend("highs_simplex", time_limit=60.0).options["time_limit"] == 60.0
+
+
+def test_docs_example_runs():
+    text = (ROOT / "docs" / "backends.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert blocks
+    for block in blocks:
+        exec(compile(block, "docs/backends.md", "exec"), {})
