@@ -123,3 +123,42 @@ def test_dynamics_shape_errors(cluster):
         ocp.dynamics(model, x, u, grid=grid)
     with pytest.raises(SccoptInputError, match="gamma"):
         building_mpc_problem(BuildingCluster.from_parameters([cluster.building(0)]), grid, comfort_weight=-1.0)
+
+
+@pytest.fixture(scope="module")
+def day_problems(cluster):
+    from sccopt.buildings import BuildingCluster
+
+    one = BuildingCluster.from_parameters([cluster.building(0)])
+    grid = TimeGrid(300.0, 288)
+    lp = building_mpc_problem(one, grid)
+    qp = building_mpc_problem(one, grid, comfort_weight=0.5)
+    return lp, qp, _values(lp, 1, grid.n)
+
+
+def _reference(problem, values):
+    return problem.ocp.solver("highs").solve(values, require_optimal=True).objective
+
+
+@pytest.mark.parametrize("backend", ["highs", "osqp", "clarabel", "qpoases", "daqp", "proxqp", "casadi_highs",
+                                     "casadi_osqp", "ipopt", "linprog"])
+def test_day_lp_through_every_lp_backend(day_problems, backend):
+    from sccopt.backends import available_backends
+
+    if backend not in available_backends("lp"):
+        pytest.skip(f"{backend} is not available for LPs here")
+    lp, _, values = day_problems
+    solution = lp.ocp.solver(backend).solve(values, require_optimal=True)
+    assert solution.objective == pytest.approx(_reference(lp, values), rel=1e-6)
+
+
+@pytest.mark.parametrize("backend", ["highs", "osqp", "clarabel", "qpoases", "daqp", "proxqp", "casadi_osqp",
+                                     "ipopt"])
+def test_day_qp_through_every_qp_backend(day_problems, backend):
+    from sccopt.backends import available_backends
+
+    if backend not in available_backends("qp"):
+        pytest.skip(f"{backend} is not available for QPs here")
+    _, qp, values = day_problems
+    solution = qp.ocp.solver(backend).solve(values, require_optimal=True)
+    assert solution.objective == pytest.approx(_reference(qp, values), rel=1e-4)
