@@ -49,6 +49,8 @@ class Results:
     time : (T,) s from ``attributes['start']`` (local standard time of the weather site)
     comfort, disturbances, cluster : the scenario's series and buildings
     runs : controller name → its :class:`~sccopt.sim.closed_loop.ControllerRun`
+    predicted_occupancy : (T, n) the controllers' predicted share present, when occupancy was
+        predicted (agent model); ``None`` otherwise
     """
 
     attributes: dict
@@ -57,6 +59,7 @@ class Results:
     disturbances: Disturbances
     cluster: BuildingCluster
     runs: dict[str, ControllerRun] = field(default_factory=dict)
+    predicted_occupancy: np.ndarray | None = None
 
     @property
     def start(self) -> datetime:
@@ -118,6 +121,9 @@ def _write(f: h5py.File, r: Results) -> None:
     dist = f.create_group("disturbances")
     for name, unit in _DISTURBANCE_UNITS.items():
         _dataset(dist, name, getattr(r.disturbances, name), unit)
+    if r.predicted_occupancy is not None:
+        _dataset(dist, "predicted_occupancy", r.predicted_occupancy, "1",
+                 description="the controllers' predicted share of occupants present")
     buildings = f.create_group("buildings")
     for name, unit in _BUILDING_UNITS.items():
         _dataset(buildings, name, getattr(r.cluster, name), unit)
@@ -169,6 +175,7 @@ def load_results(path: str | Path) -> Results:
         comfort = ComfortBounds(c["setpoint"][()], c["lower"][()], c["upper"][()], c["occupied"][()].astype(bool))
         d = f["disturbances"]
         disturbances = Disturbances(time=time, **{k: d[k][()] for k in _DISTURBANCE_UNITS})
+        predicted = d["predicted_occupancy"][()] if "predicted_occupancy" in d else None
         b = f["buildings"]
         cluster = BuildingCluster(
             **{k: b[k][()] for k in _BUILDING_UNITS},
@@ -186,4 +193,4 @@ def load_results(path: str | Path) -> Results:
                              for k, v in g["diagnostics"].items()},
                 **{k: g[k][()] for k in _RUN_UNITS},
             )
-    return Results(attributes, time, comfort, disturbances, cluster, runs)
+    return Results(attributes, time, comfort, disturbances, cluster, runs, predicted)

@@ -120,3 +120,50 @@ class BuildingMPC(Controller):
         """The canonical sparse LP/QP (SI units) this controller solves at ``measurement``."""
         t = self.solver.transcription
         return t.sparse_problem(t.parameter_vector(self.parameter_values(measurement, self.problem)))
+
+
+@dataclass
+class OccupancyMPC(BuildingMPC):
+    """LP-MPC whose upper comfort bound follows the paper's four rules on the predicted occupancy.
+
+    With the predicted share present (the forecaster's occupancy, which with agent-based
+    occupancy is the predictor's, never the truth) at or above ``threshold`` a building counts
+    as occupied; over the window ``(t, t + lookahead]`` the upper bound is raised 2.77 °C when
+    nobody is predicted, raised 1.11 °C when people leave, lowered 1.11 °C when they arrive,
+    and kept when they stay (:func:`sccopt.occupancy.occupancy_upper_bound`). The rules act within
+    the thermostat schedule's occupied hours; outside them the night set-back already is the
+    unoccupied band and stays as it is.
+
+    Attributes (besides BuildingMPC's)
+    ----------
+    lookahead : s, window of the rules (a whole multiple of ``step``; default 3600)
+    threshold : predicted share present that counts as occupied (default 0.5)
+    """
+
+    lookahead: float = 3600.0
+    threshold: float = 0.5
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        ratio = self.lookahead / self.step
+        if self.lookahead <= 0 or abs(ratio - round(ratio)) > 1e-9:
+            raise SccoptInputError(f"controller {self.name!r}: lookahead = {self.lookahead} s is not a positive "
+                                   f"whole multiple of the control step ({self.step} s)")
+        if not 0 < self.threshold <= 1:
+            raise SccoptInputError(f"controller {self.name!r}: threshold = {self.threshold} is not in (0, 1]")
+        self._lookahead_steps = int(round(ratio))
+
+    def parameter_values(self, measurement: Measurement, problem: BuildingMPCProblem) -> dict:
+        from sccopt.occupancy import occupancy_upper_bound
+
+        values = super().parameter_values(measurement, problem)
+        forecaster = self.context.forecaster
+        late = measurement.time + self.step - forecaster.plant_step
+        window = forecaster.window(late, self.n_steps + self._lookahead_steps, self.step)
+        present = window.occupancy >= self.threshold  # (N + L, n)
+        upper = np.asarray(values[problem.upper], dtype=float).T  # (N, n)
+        lower = np.asarray(values[problem.lower], dtype=float).T
+        adjusted = occupancy_upper_bound(upper, present, self.step, self.lookahead, lower=lower)
+        scheduled = np.asarray(window.comfort.occupied[: self.n_steps], dtype=bool)[:, None]
+        values[problem.upper] = np.where(scheduled, adjusted, upper).T
+        return values

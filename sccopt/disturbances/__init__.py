@@ -28,6 +28,7 @@ from sccopt.disturbances.weather import (
     resolve_weather_path,
     sample_weather,
 )
+from sccopt.errors import SccoptInputError
 
 
 def build_disturbances(
@@ -37,6 +38,7 @@ def build_disturbances(
     times: np.ndarray,
     albedo: float = 0.2,
     schedule: WeeklySchedule = REFERENCE_OFFICE,
+    occupancy: np.ndarray | None = None,
 ) -> Disturbances:
     """All disturbance series of ``spec.n_buildings`` buildings on the grid ``start + times``.
 
@@ -48,6 +50,8 @@ def build_disturbances(
     times : (T,) s from ``start``
     albedo : float in [0, 1], ground reflectance for the facades
     schedule : WeeklySchedule, the occupancy schedule every building follows (shifted)
+    occupancy : (T, n) share of occupants present, optional; replaces the schedule (e.g. the
+        agent-based ground truth of :mod:`sccopt.occupancy`)
 
     Returns
     -------
@@ -58,7 +62,14 @@ def build_disturbances(
     times = as_time_grid(times)
     sample = sample_weather(weather, start, times)
     irradiance = irradiance_from_sample(weather, start, times, sample, albedo)
-    occupancy = occupancy_fraction(start, times, spec.schedule_shift, schedule)
+    if occupancy is None:
+        occupancy = occupancy_fraction(start, times, spec.schedule_shift, schedule)
+    else:
+        occupancy = np.asarray(occupancy, dtype=float)
+        expected = (times.size, spec.n_buildings)
+        if occupancy.shape != expected or not np.all((occupancy >= 0) & (occupancy <= 1)):
+            raise SccoptInputError(f"occupancy has shape {occupancy.shape} or values outside [0, 1]; "
+                                   f"a {expected} array of shares in [0, 1] is required")
     internal, misc = internal_gains(spec, occupancy)
     return Disturbances(
         time=times,

@@ -18,8 +18,8 @@ from sccopt.errors import ProblemFileError
 from sccopt.scenario.schema import REQUIRED, Key, validate_table
 
 DEFAULT_PROBLEM = "default.toml"
-CONTROLLER_TYPES = ("thermostat", "lp_mpc", "quadratic_mpc")
-MPC_KEYS = ("horizon_h", "gamma", "backend", "backend_options", "fallback_weight")
+CONTROLLER_TYPES = ("thermostat", "lp_mpc", "quadratic_mpc", "occupancy_lp_mpc")
+MPC_KEYS = ("horizon_h", "gamma", "backend", "backend_options", "fallback_weight", "lookahead_h")
 
 
 def _iso_datetime(value: str) -> str | None:
@@ -56,6 +56,7 @@ TOP = {
     "schedule": Key("table", default={}, doc="[schedule] table"),
     "simulation": Key("table", default={}, doc="[simulation] table"),
     "forecast": Key("table", default={}, doc="[forecast] table"),
+    "occupancy": Key("table", default={}, doc="[occupancy] table"),
     "controller": Key("list[table]", doc="[[controller]] tables, one per controller"),
     "report": Key("table", default={}, doc="[report] table"),
 }
@@ -113,6 +114,21 @@ SECTIONS: dict[str, dict[str, Key]] = {
                                  doc="relative error of solar and internal gains at 1 h lead"),
         "seed": Key("int", default=0, low=0, doc="seed of the forecast errors"),
     },
+    "occupancy": {
+        "model": Key("str", default="schedule", choices=("schedule", "agents"),
+                     doc="'schedule': every building follows the reference office schedule (forecasts know it); "
+                         "'agents': simulated occupants, a predictor fitted on their history"),
+        "seed": Key("int", default=0, low=0, doc="seed of the simulated occupants"),
+        "training_days": Key("int", default=28, low=7, high=365, doc="history the predictor is fitted on, days"),
+        "threshold": Key("float", default=0.5, positive=True, high=1.0,
+                         doc="predicted share present at or above which the building counts as occupied"),
+        "step_s": Key("float", default=300.0, positive=True, high=3600, doc="resolution of the occupancy model, s"),
+        "arrival_h": Key("float", default=8.0, low=0, high=24, doc="mean arrival time, h after midnight"),
+        "departure_h": Key("float", default=17.5, low=0, high=24, doc="mean departure time, h after midnight"),
+        "lunch_probability": Key("float", default=0.8, low=0, high=1, doc="probability an occupant leaves for lunch"),
+        "max_occupants": Key("int", default=200, low=1, high=100_000,
+                             doc="cap on simulated occupants per building (floor area / area per person)"),
+    },
     "controller": {
         "name": Key("str", doc="label in results and reports (letters, digits, _ and -)"),
         "type": Key("str", choices=CONTROLLER_TYPES, doc="controller type"),
@@ -125,6 +141,8 @@ SECTIONS: dict[str, dict[str, Key]] = {
         "backend": Key("str", default=None,
                        doc="MPC solver backend or solver profile (default highs for lp_mpc, osqp for quadratic_mpc)"),
         "backend_options": Key("table", default=None, doc="options passed to the backend"),
+        "lookahead_h": Key("float", default=None, positive=True, high=24,
+                           doc="occupancy_lp_mpc: look-ahead of the four occupancy rules, h (default 1)"),
         "fallback_weight": Key("float", default=None, positive=True,
                                doc="penalty of the soft comfort bounds used when a step is infeasible, "
                                    "kWh per K per step and building (default 1000)"),
@@ -143,7 +161,7 @@ class ProblemSpec:
     Attributes
     ----------
     name, description : str
-    period, weather, buildings, schedule, simulation, forecast, report : dict
+    period, weather, buildings, schedule, simulation, forecast, occupancy, report : dict
     groups : list of dicts (``[[buildings.group]]``)
     controllers : list of dicts (``[[controller]]``)
     text : the problem file's text, stored with the results
@@ -159,6 +177,7 @@ class ProblemSpec:
     schedule: dict[str, Any]
     simulation: dict[str, Any]
     forecast: dict[str, Any]
+    occupancy: dict[str, Any]
     controllers: list[dict[str, Any]]
     report: dict[str, Any]
     text: str
@@ -189,6 +208,10 @@ def parse_problem(text: str, base_dir: Path | None = None) -> ProblemSpec:
         raise ProblemFileError(f"problem file is not valid TOML: {exc}") from None
     top = validate_table(data, TOP, "")
     sections = {s: validate_table(top[s], SECTIONS[s], s) for s in SECTIONS if "." not in s and s != "controller"}
+    occupancy = sections["occupancy"]
+    if occupancy["arrival_h"] >= occupancy["departure_h"]:
+        raise ProblemFileError(f"occupancy.arrival_h = {occupancy['arrival_h']} is not before "
+                               f"occupancy.departure_h = {occupancy['departure_h']}")
     groups = [validate_table(g, SECTIONS["buildings.group"], f"buildings.group[{i}]")
               for i, g in enumerate(sections["buildings"]["group"])]
     controllers = [validate_table(c, SECTIONS["controller"], f"controller[{i}]")
@@ -222,6 +245,10 @@ def _check_controllers(controllers: list[dict], report: dict) -> None:
             if given:
                 raise ProblemFileError(f"controller[{i}].{given[0]} is not allowed for type 'thermostat'; "
                                        f"it applies to: {', '.join(CONTROLLER_TYPES[1:])}")
+        if c["type"] != "occupancy_lp_mpc" and c["lookahead_h"] is not None:
+            raise ProblemFileError(f"controller[{i}].lookahead_h is allowed for type 'occupancy_lp_mpc' only")
+        if c["type"] != "quadratic_mpc" and c["gamma"] is not None:
+            raise ProblemFileError(f"controller[{i}].gamma is allowed for type 'quadratic_mpc' only")
         if c["type"] == "quadratic_mpc" and c["gamma"] == 0:
             raise ProblemFileError(f"controller[{i}].gamma = 0 makes the quadratic MPC an LP; use type 'lp_mpc' "
                                    "or a gamma > 0")

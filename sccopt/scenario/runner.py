@@ -13,10 +13,12 @@ from sccopt.buildings import BuildingCluster
 from sccopt.buildings.population import Population, concatenate_populations, generate_population
 from sccopt.control import ComfortBounds, ComfortSchedule, ControlContext, Controller, Measurement, Thermostat
 from sccopt.disturbances import Weather, build_disturbances, read_weather, resolve_weather_path
+from sccopt.disturbances.gains import internal_gains
 from sccopt.disturbances.spec import Disturbances
 from sccopt.errors import ProblemFileError
 from sccopt.ocp.canonical import SparseProblem
 from sccopt.results import Results
+from sccopt.scenario.occupancy_setup import AgentOccupancy, agent_occupancy
 from sccopt.scenario.problem import ProblemSpec, clock_hours
 from sccopt.sim import BuildingPlant, Forecaster, ForecastNoise, simulate
 
@@ -93,25 +95,29 @@ def build_scenario(spec: ProblemSpec, weather_file: str | Path | None = None) ->
     return Scenario(spec, weather, concatenate_populations(groups), schedule, spec.simulation["plant_step_s"])
 
 
-def make_controller(config: dict) -> Controller:
-    """A controller from its ``[[controller]]`` table."""
+def make_controller(config: dict, occupancy_threshold: float = 0.5) -> Controller:
+    """A controller from its ``[[controller]]`` table (``occupancy_threshold`` from ``[occupancy]``)."""
     kind = config["type"]
     if kind == "thermostat":
         return Thermostat(config["name"], step=config["step_s"])
-    if kind in ("lp_mpc", "quadratic_mpc"):
-        from sccopt.control.mpc import BuildingMPC
+    if kind in ("lp_mpc", "quadratic_mpc", "occupancy_lp_mpc"):
+        from sccopt.control.mpc import BuildingMPC, OccupancyMPC
 
         def given(key, default):
             return default if config[key] is None else config[key]
 
-        return BuildingMPC(
+        extra = {}
+        if kind == "occupancy_lp_mpc":
+            extra = {"lookahead": given("lookahead_h", 1.0) * 3600.0, "threshold": occupancy_threshold}
+        return (OccupancyMPC if kind == "occupancy_lp_mpc" else BuildingMPC)(
             config["name"],
             step=given("step_s", 300.0),
             horizon=given("horizon_h", 12.0) * 3600.0,
-            comfort_weight=0.0 if kind == "lp_mpc" else given("gamma", 1.0),
-            backend=given("backend", "highs" if kind == "lp_mpc" else "osqp"),
+            comfort_weight=given("gamma", 1.0) if kind == "quadratic_mpc" else 0.0,
+            backend=given("backend", "osqp" if kind == "quadratic_mpc" else "highs"),
             backend_options=dict(given("backend_options", {})),
             fallback_weight=given("fallback_weight", 1.0e3),
+            **extra,
         )
     raise ProblemFileError(f"controller.type = {kind!r} is not known")  # pragma: no cover
 
@@ -122,11 +128,14 @@ class RunSetup:
 
     Attributes
     ----------
-    disturbances : the simulated period's disturbances (plant grid)
+    disturbances : the simulated period's disturbances (plant grid; the true occupancy)
     comfort : the simulated period's comfort bounds
-    ahead_disturbances, ahead_comfort : the same, extended by :data:`FORECAST_TAIL` for forecasts
+    ahead_disturbances, ahead_comfort : what forecasts are made from, over the simulated period
+        extended by :data:`FORECAST_TAIL`; with agent occupancy its internal gains and occupancy
+        are the predicted ones
     initial_state : (n, 2) °C, [T_wall, T_zone] after the thermostat warm-up
     noise : forecast errors, or None for perfect forecasts
+    occupancy : the agent-based occupancy (None with the schedule model)
     """
 
     disturbances: Disturbances
@@ -135,6 +144,7 @@ class RunSetup:
     ahead_comfort: ComfortBounds
     initial_state: np.ndarray
     noise: ForecastNoise | None
+    occupancy: AgentOccupancy | None = None
 
     def forecaster(self, plant_step: float) -> Forecaster:
         """A fresh forecaster over the simulated period and its tail."""
@@ -149,8 +159,16 @@ def prepare_run(scenario: Scenario, progress: bool | None = None) -> RunSetup:
     n_tail = int(round(FORECAST_TAIL / step))
     origin = scenario.start - timedelta(seconds=n_warm * step)
     times = np.arange(n_warm + n_main + n_tail) * step
-    every = build_disturbances(scenario.weather, scenario.population.gains, origin, times,
-                               albedo=spec.weather["albedo"])
+    gains = scenario.population.gains
+    agents = None
+    if spec.occupancy["model"] == "agents":
+        agents = agent_occupancy(spec.occupancy, gains.floor_area, gains.people_gain_density, origin, times)
+    every = build_disturbances(scenario.weather, gains, origin, times, albedo=spec.weather["albedo"],
+                               occupancy=None if agents is None else agents.truth)
+    expected = every
+    if agents is not None:
+        internal, misc = internal_gains(gains, agents.predicted)
+        expected = replace(every, internal_gain=internal, misc_electric_power=misc, occupancy=agents.predicted)
     comfort_all = scenario.schedule.evaluate(origin, times)
     warm, main = slice(0, n_warm), slice(n_warm, n_warm + n_main)
     ahead = slice(n_warm, n_warm + n_main + n_tail)
@@ -167,7 +185,8 @@ def prepare_run(scenario: Scenario, progress: bool | None = None) -> RunSetup:
         f = spec.forecast
         noise = ForecastNoise(f["ambient_std_c"], f["gain_relative_std"], f["seed"])
     return RunSetup(_window(every, main, n_warm * step), _comfort_window(comfort_all, main),
-                    _window(every, ahead, n_warm * step), _comfort_window(comfort_all, ahead), state, noise)
+                    _window(expected, ahead, n_warm * step), _comfort_window(comfort_all, ahead), state, noise,
+                    agents)
 
 
 def first_step_problem(scenario: Scenario, controller_name: str | None = None) -> tuple[SparseProblem, Controller]:
@@ -178,7 +197,8 @@ def first_step_problem(scenario: Scenario, controller_name: str | None = None) -
     mpc = [c for c in scenario.spec.controllers if c["type"] != "thermostat"]
     names = [c["name"] for c in mpc]
     if not mpc:
-        raise ProblemFileError("the problem has no MPC controller to export (types lp_mpc, quadratic_mpc)")
+        raise ProblemFileError("the problem has no MPC controller to export (types lp_mpc, quadratic_mpc, "
+                               "occupancy_lp_mpc)")
     if controller_name is None:
         config = mpc[0]
     elif controller_name in names:
@@ -187,7 +207,7 @@ def first_step_problem(scenario: Scenario, controller_name: str | None = None) -
         raise ProblemFileError(f"controller = {controller_name!r} is not an MPC controller of the problem; "
                                f"allowed: {', '.join(names)}")
     setup = prepare_run(scenario, progress=False)
-    controller = make_controller(config)
+    controller = make_controller(config, scenario.spec.occupancy["threshold"])
     controller.reset(ControlContext(scenario.cluster, scenario.plant_step, setup.forecaster(scenario.plant_step)))
     state = setup.initial_state
     return controller.first_step_problem(Measurement(0.0, state[:, 1].copy(), state[:, 0].copy())), controller
@@ -201,7 +221,7 @@ def run_scenario(scenario: Scenario, progress: bool | None = None) -> Results:
     plant = BuildingPlant(cluster, setup.disturbances, step)
     runs = {}
     for config in spec.controllers:
-        controller = make_controller(config)
+        controller = make_controller(config, spec.occupancy["threshold"])
         runs[controller.name] = simulate(cluster, plant, setup.forecaster(step), controller, setup.initial_state,
                                          scenario.n_steps, progress=progress)
 
@@ -222,8 +242,19 @@ def run_scenario(scenario: Scenario, progress: bool | None = None) -> Results:
         "site_longitude_deg": site.longitude,
         "site_utc_offset_h": site.utc_offset_hours,
         "n_buildings": cluster.n_buildings,
+        "occupancy_model": spec.occupancy["model"],
     }
-    return Results(attributes, setup.disturbances.time, setup.comfort, setup.disturbances, cluster, runs)
+    predicted = None
+    if setup.occupancy is not None:
+        n_warm = int(round(spec.period["warmup_days"] * 86400.0 / step))
+        main = slice(n_warm, n_warm + scenario.n_steps)
+        quality = setup.occupancy.evaluation(main)
+        attributes.update({f"occupancy_{k}": float(quality[k])
+                           for k in ("accuracy", "false_absent_rate", "false_present_rate")})
+        attributes["occupancy_threshold"] = setup.occupancy.threshold
+        predicted = setup.occupancy.predicted[main]
+    return Results(attributes, setup.disturbances.time, setup.comfort, setup.disturbances, cluster, runs,
+                   predicted_occupancy=predicted)
 
 
 def _window(d: Disturbances, window: slice, offset: float) -> Disturbances:
