@@ -23,3 +23,9 @@ def test_build_and_resolve_smoke(capsys):
     _load("build_and_resolve").main(["--buildings", "4", "--horizon-h", "2", "--resolves", "2", "--opti-solves", "1"])
     out = capsys.readouterr().out
     assert "ratio sccopt / bare highspy" in out and "speed-up of sccopt re-solve over Opti" in out
+
+
+def test_cluster_day_smoke(capsys):
+    _load("cluster_day").main(["--buildings", "3", "--horizon-h", "1", "--hours", "0.5"])
+    out = capsys.readouterr().out
+    assert "per simulated day" in out and "ratio wall / bare backend" in out

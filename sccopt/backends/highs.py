@@ -42,8 +42,10 @@ class HighsBackend(Backend):
 
     ``UnboundedOrInfeasible`` (HiGHS's presolve cannot tell) is resolved by one re-run with
     ``presolve = "off"``; if HiGHS still cannot tell, the status is INFEASIBLE and
-    ``info["infeasible_or_unbounded"]`` is True. Duals are HiGHS's row duals (``∂objective/∂row
-    bound``: positive on an active lower bound of a minimisation).
+    ``info["infeasible_or_unbounded"]`` is True. After the first optimal solve presolve is
+    turned off (unless the caller set ``presolve``): re-solves start from the optimal basis.
+    Duals are HiGHS's row duals (``∂objective/∂row bound``: positive on an active lower bound of a
+    minimisation).
     """
 
     name: ClassVar[str] = "highs"
@@ -148,6 +150,10 @@ class HighsBackend(Backend):
             status, iterations = h.getModelStatus(), iterations + self._iterations()
             info["presolve_off_rerun"] = True
         elapsed = time.perf_counter() - started
+        if status == highspy.HighsModelStatus.kOptimal and "presolve" not in self.options:
+            # re-solves start from this optimal basis; presolve would only cost time (measured:
+            # 61 -> 54 ms per step on a 130-building, 12-h LP-MPC)
+            h.setOptionValue("presolve", "off")
         common = _status_map().get(status, SolveStatus.ERROR)
         info["infeasible_or_unbounded"] = status == highspy.HighsModelStatus.kUnboundedOrInfeasible
         text = h.modelStatusToString(status)

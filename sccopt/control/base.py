@@ -73,6 +73,9 @@ class Controller(ABC):
     def compute(self, measurement: Measurement) -> np.ndarray:
         """Return the cooling power of every building, W thermal, shape (n,), ``>= 0``."""
 
+    def close(self) -> None:  # noqa: B027 - optional hook, a no-op by default
+        """Release what the controller holds (worker processes, native solvers); default nothing."""
+
     def record(self, **values: float) -> None:
         """Append one value per name to this run's per-step diagnostics."""
         for key, value in values.items():

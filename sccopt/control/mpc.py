@@ -1,27 +1,31 @@
-"""Building MPC controllers: LP-MPC (the paper's Eq. 8) and quadratic MPC (Eq. 9).
+"""Building MPC controllers: LP-MPC (the paper's Eq. 8), quadratic MPC (Eq. 9), occupancy LP-MPC.
 
 The problem is built once in :meth:`BuildingMPC.reset` and re-solved every control step with
 the new initial state, forecasts and comfort bounds. A step whose hard comfort bounds are
 infeasible (e.g. a bound the cooling capacity cannot reach) is re-solved with soft bounds and a
 large penalty; every step's status, iterations, solve time and fallback are recorded.
+
+Buildings do not interact in this MPC, so with ``workers > 1`` the cluster is split into
+blocks, each solved by its own persistent solver in its own process (:mod:`sccopt.control.mpc_block`).
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from sccopt.backends.base import SolveError
 from sccopt.control.base import ControlContext, Controller, Measurement
-from sccopt.control.building_problem import BuildingMPCProblem, building_mpc_problem
+from sccopt.control.mpc_block import MPCBlock, MPCBlockSettings, start_workers
 from sccopt.errors import SccoptInputError
-from sccopt.ocp.grid import TimeGrid
+
+_PER_BUILDING = ("initial_wall", "initial_zone", "solar", "internal", "lower", "upper", "setpoint")
 
 
 @dataclass
 class BuildingMPC(Controller):
-    """Model-predictive control of every building in one LP or QP.
+    """Model-predictive control of every building in one LP or QP (or one per block of buildings).
 
     Attributes
     ----------
@@ -32,6 +36,7 @@ class BuildingMPC(Controller):
     backend_options : options passed to the backend
     fallback_weight : penalty of the soft-bound fallback, kWh per K per step and building
     discretisation : name of the discretisation ("zoh" is exact for the RC model)
+    workers : processes the buildings are split over (1: one problem in this process)
     """
 
     horizon: float = 12 * 3600.0
@@ -41,6 +46,7 @@ class BuildingMPC(Controller):
     backend_options: dict = field(default_factory=dict)
     fallback_weight: float = 1.0e3
     discretisation: str = "zoh"
+    workers: int = 1
 
     def __post_init__(self) -> None:
         step = 300.0 if self.step is None else float(self.step)
@@ -55,71 +61,79 @@ class BuildingMPC(Controller):
         if not np.isfinite(self.comfort_weight) or self.comfort_weight < 0:
             raise SccoptInputError(f"controller {self.name!r}: gamma = {self.comfort_weight!r} is not allowed; "
                                    "a number >= 0 is required")
+        if not isinstance(self.workers, (int, np.integer)) or self.workers < 1:
+            raise SccoptInputError(f"controller {self.name!r}: workers = {self.workers!r}; a whole number >= 1")
         self.n_steps = int(round(ratio))
+        self._blocks = []
+
+    def settings(self) -> MPCBlockSettings:
+        """What every block needs to build its problem."""
+        return MPCBlockSettings(self.step, self.n_steps, self.comfort_weight, self.discretisation, self.backend,
+                                dict(self.backend_options), self.fallback_weight)
 
     def reset(self, context: ControlContext) -> None:
         super().reset(context)
-        grid = TimeGrid(self.step, self.n_steps)
-        self.problem = building_mpc_problem(context.cluster, grid, comfort_weight=self.comfort_weight,
-                                            discretisation=self.discretisation)
-        self.solver = self.problem.ocp.solver(self.backend, **self.backend_options)
-        self._fallback: tuple[BuildingMPCProblem, object] | None = None
+        self.close()
+        n = context.cluster.n_buildings
+        blocks = np.array_split(np.arange(n), min(self.workers, n))
+        self._slices = [slice(int(b[0]), int(b[-1]) + 1) for b in blocks]
+        if len(self._slices) == 1:
+            self._blocks = [MPCBlock(context.cluster, self.settings(), self.name)]
+        else:
+            self._blocks = start_workers(context.cluster, self._slices, self.settings(), self.name)
 
-    def parameter_values(self, measurement: Measurement, problem: BuildingMPCProblem) -> dict:
-        """Parameter values of one step: measured state, forecasts on the horizon's points.
+    def close(self) -> None:
+        """Stop worker processes, if any."""
+        for block in self._blocks:
+            block.close()
+        self._blocks = []
+
+    def parameter_values(self, measurement: Measurement) -> dict[str, np.ndarray]:
+        """Parameter values of one step by name: measured state, forecasts on the horizon's points.
 
         The comfort bound at point ``t_k`` is the band in force just before it (over the last plant
-        step of the interval ``(t_{k-1}, t_k]``).
+        step of the interval ``(t_{k-1}, t_k]``), so that a schedule change at a point does not
+        relax the interval before it.
         """
         forecaster = self.context.forecaster
         f = forecaster.window(measurement.time, self.n_steps + 1, self.step)
         n = measurement.zone_temperature.size
-        # the band in force over the interval that ends at each point (its last plant step),
-        # so that a schedule change at a point does not relax the interval before it
         late = measurement.time + self.step - forecaster.plant_step
         bounds = forecaster.window(late, self.n_steps, self.step).comfort
         row = lambda v: np.broadcast_to(np.asarray(v, dtype=float), (n, self.n_steps))  # noqa: E731
         return {
-            problem.initial_wall: measurement.wall_temperature,
-            problem.initial_zone: measurement.zone_temperature,
-            problem.ambient: f.ambient_temperature[None, :],
-            problem.solar: f.solar_gain.T,
-            problem.internal: f.internal_gain.T,
-            problem.lower: row(bounds.lower),
-            problem.upper: row(bounds.upper),
-            problem.setpoint: row(bounds.setpoint),
+            "initial_wall": measurement.wall_temperature,
+            "initial_zone": measurement.zone_temperature,
+            "ambient": f.ambient_temperature[None, :],
+            "solar": f.solar_gain.T,
+            "internal": f.internal_gain.T,
+            "lower": row(bounds.lower),
+            "upper": row(bounds.upper),
+            "setpoint": row(bounds.setpoint),
         }
 
     def compute(self, measurement: Measurement) -> np.ndarray:
-        solution = self.solver.solve(self.parameter_values(measurement, self.problem))
-        fallback = False
-        if not solution.ok:
-            fallback = True
-            problem, solver = self._fallback_solver()
-            first = solution
-            solution = solver.solve(self.parameter_values(measurement, problem))
-            if not solution.ok:
-                raise SolveError(f"controller {self.name!r} at t = {measurement.time:.0f} s: the step ended "
-                                 f"{first.status.value} and the soft-bound fallback ended {solution.status.value} "
-                                 f"({solution.backend_status!r})", solution.result)
-        else:
-            problem = self.problem
-        self.record(status=solution.status.value, iterations=solution.iterations,
-                    solve_time=solution.timings["total"], objective=solution.objective, fallback=fallback)
-        return np.maximum(solution.value(problem.cooling)[:, 0], 0.0)
-
-    def _fallback_solver(self):
-        if self._fallback is None:
-            problem = building_mpc_problem(self.context.cluster, self.problem.grid,
-                                           comfort_weight=self.comfort_weight, discretisation=self.discretisation,
-                                           soft_comfort_weight=self.fallback_weight)
-            self._fallback = (problem, problem.ocp.solver(self.backend, **self.backend_options))
-        return self._fallback
+        started = time.perf_counter()
+        values = self.parameter_values(measurement)
+        parts = [{k: (np.asarray(v)[s] if k in _PER_BUILDING else v) for k, v in values.items()}
+                 for s in self._slices]
+        for block, part in zip(self._blocks, parts, strict=True):
+            block.submit(part, measurement.time)
+        results = [block.result() for block in self._blocks]
+        statuses = [r["status"] for r in results]
+        self.record(status=next((s for s in statuses if s != "optimal"), "optimal"),
+                    iterations=sum(r["iterations"] for r in results),
+                    solve_time=time.perf_counter() - started,
+                    backend_time=max(r["backend_time"] for r in results),
+                    objective=sum(r["objective"] for r in results),
+                    fallback=any(r["fallback"] for r in results))
+        return np.maximum(np.concatenate([r["cooling"] for r in results]), 0.0)
 
     def first_step_problem(self, measurement: Measurement):
-        """The canonical sparse LP/QP (SI units) this controller solves at ``measurement``."""
-        t = self.solver.transcription
-        return t.sparse_problem(t.parameter_vector(self.parameter_values(measurement, self.problem)))
+        """The canonical sparse LP/QP (SI units) of the whole cluster at ``measurement``."""
+        block = self._blocks[0] if len(self._blocks) == 1 else MPCBlock(self.context.cluster, self.settings(),
+                                                                       self.name)
+        return block.sparse_problem(self.parameter_values(measurement))
 
 
 @dataclass
@@ -153,17 +167,17 @@ class OccupancyMPC(BuildingMPC):
             raise SccoptInputError(f"controller {self.name!r}: threshold = {self.threshold} is not in (0, 1]")
         self._lookahead_steps = int(round(ratio))
 
-    def parameter_values(self, measurement: Measurement, problem: BuildingMPCProblem) -> dict:
+    def parameter_values(self, measurement: Measurement) -> dict[str, np.ndarray]:
         from sccopt.occupancy import occupancy_upper_bound
 
-        values = super().parameter_values(measurement, problem)
+        values = super().parameter_values(measurement)
         forecaster = self.context.forecaster
         late = measurement.time + self.step - forecaster.plant_step
         window = forecaster.window(late, self.n_steps + self._lookahead_steps, self.step)
         present = window.occupancy >= self.threshold  # (N + L, n)
-        upper = np.asarray(values[problem.upper], dtype=float).T  # (N, n)
-        lower = np.asarray(values[problem.lower], dtype=float).T
+        upper = np.asarray(values["upper"], dtype=float).T  # (N, n)
+        lower = np.asarray(values["lower"], dtype=float).T
         adjusted = occupancy_upper_bound(upper, present, self.step, self.lookahead, lower=lower)
         scheduled = np.asarray(window.comfort.occupied[: self.n_steps], dtype=bool)[:, None]
-        values[problem.upper] = np.where(scheduled, adjusted, upper).T
+        values["upper"] = np.where(scheduled, adjusted, upper).T
         return values

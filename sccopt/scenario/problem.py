@@ -19,7 +19,7 @@ from sccopt.scenario.schema import REQUIRED, Key, validate_table
 
 DEFAULT_PROBLEM = "default.toml"
 CONTROLLER_TYPES = ("thermostat", "lp_mpc", "quadratic_mpc", "occupancy_lp_mpc")
-MPC_KEYS = ("horizon_h", "gamma", "backend", "backend_options", "fallback_weight", "lookahead_h")
+MPC_KEYS = ("horizon_h", "gamma", "backend", "backend_options", "fallback_weight", "lookahead_h", "workers")
 
 
 def _iso_datetime(value: str) -> str | None:
@@ -137,10 +137,12 @@ SECTIONS: dict[str, dict[str, Key]] = {
         "horizon_h": Key("float", default=None, positive=True, high=168,
                          doc="MPC prediction horizon, h (default 12; a whole number of control steps)"),
         "gamma": Key("float", default=None, low=0,
-                     doc="quadratic MPC comfort weight γ of Eq. 9, kWh per K² per step and building (default 1)"),
+                     doc="quadratic MPC comfort weight γ of Eq. 9, kWh per K² per step and building (default 0.3)"),
         "backend": Key("str", default=None,
                        doc="MPC solver backend or solver profile (default highs for lp_mpc, osqp for quadratic_mpc)"),
         "backend_options": Key("table", default=None, doc="options passed to the backend"),
+        "workers": Key("int", default=None, low=1, high=256,
+                       doc="MPC: processes the buildings are split over (their MPCs are independent; default 1)"),
         "lookahead_h": Key("float", default=None, positive=True, high=24,
                            doc="occupancy_lp_mpc: look-ahead of the four occupancy rules, h (default 1)"),
         "fallback_weight": Key("float", default=None, positive=True,

@@ -113,10 +113,11 @@ def make_controller(config: dict, occupancy_threshold: float = 0.5) -> Controlle
             config["name"],
             step=given("step_s", 300.0),
             horizon=given("horizon_h", 12.0) * 3600.0,
-            comfort_weight=given("gamma", 1.0) if kind == "quadratic_mpc" else 0.0,
+            comfort_weight=given("gamma", 0.3) if kind == "quadratic_mpc" else 0.0,
             backend=given("backend", "osqp" if kind == "quadratic_mpc" else "highs"),
             backend_options=dict(given("backend_options", {})),
             fallback_weight=given("fallback_weight", 1.0e3),
+            workers=given("workers", 1),
             **extra,
         )
     raise ProblemFileError(f"controller.type = {kind!r} is not known")  # pragma: no cover

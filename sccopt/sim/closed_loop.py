@@ -83,13 +83,16 @@ def simulate(
         progress = sys.stderr.isatty()
     started = wallclock.perf_counter()
     u = np.zeros(n)
-    for k in tqdm(range(n_steps), desc=controller.name, disable=not progress, delay=2.0, leave=False):
-        wall[k], zone[k] = state[:, 0], state[:, 1]
-        if k % ratio == 0:
-            command = controller.compute(Measurement(k * plant_step, state[:, 1].copy(), state[:, 0].copy()))
-            u = np.clip(np.asarray(command, dtype=float).reshape(n), 0.0, capacity)
-        cooling[k] = u
-        state = plant.advance(state, u, k)
+    try:
+        for k in tqdm(range(n_steps), desc=controller.name, disable=not progress, delay=2.0, leave=False):
+            wall[k], zone[k] = state[:, 0], state[:, 1]
+            if k % ratio == 0:
+                command = controller.compute(Measurement(k * plant_step, state[:, 1].copy(), state[:, 0].copy()))
+                u = np.clip(np.asarray(command, dtype=float).reshape(n), 0.0, capacity)
+            cooling[k] = u
+            state = plant.advance(state, u, k)
+    finally:
+        controller.close()
     elapsed = wallclock.perf_counter() - started
     return ControllerRun(
         name=controller.name,

@@ -1,0 +1,160 @@
+"""One block of buildings' MPC: its problem, persistent solver and soft-bound fallback.
+
+A block runs in the controller's process, or in a worker process of its own that receives the
+block's parameter values each step and returns its first cooling decision (``spawn`` start
+method: a clean interpreter, no inherited locks).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import traceback
+from dataclasses import dataclass
+
+import numpy as np
+
+from sccopt.backends.base import SolveError
+from sccopt.buildings import BuildingCluster
+from sccopt.control.building_problem import building_mpc_problem
+from sccopt.errors import SccoptError
+from sccopt.ocp.grid import TimeGrid
+
+
+@dataclass(frozen=True)
+class MPCBlockSettings:
+    """Everything but the buildings: step (s), steps, γ, discretisation, backend, fallback weight."""
+
+    step: float
+    n_steps: int
+    comfort_weight: float
+    discretisation: str
+    backend: str
+    backend_options: dict
+    fallback_weight: float
+
+
+class MPCBlock:
+    """The MPC of a set of buildings, solved in this process."""
+
+    def __init__(self, cluster: BuildingCluster, settings: MPCBlockSettings, name: str) -> None:
+        self.cluster, self.settings, self.name = cluster, settings, name
+        self.grid = TimeGrid(settings.step, settings.n_steps)
+        self.problem = building_mpc_problem(cluster, self.grid, comfort_weight=settings.comfort_weight,
+                                            discretisation=settings.discretisation)
+        self.solver = self.problem.ocp.solver(settings.backend, **settings.backend_options)
+        self._fallback = None
+        self._pending = None
+
+    def solve(self, values: dict[str, np.ndarray], time: float = 0.0) -> dict:
+        """Solve one step; on an infeasible step solve the soft-bound version instead."""
+        solution = self.solver.solve(values)
+        problem, fallback = self.problem, False
+        if not solution.ok:
+            first = solution
+            problem, solver = self._fallback_solver()
+            solution = solver.solve(values)
+            fallback = True
+            if not solution.ok:
+                raise SolveError(f"controller {self.name!r} at t = {time:.0f} s: the step ended "
+                                 f"{first.status.value} and the soft-bound fallback ended {solution.status.value} "
+                                 f"({solution.backend_status!r})", solution.result)
+        return {"cooling": solution.value(problem.cooling)[:, 0], "status": solution.status.value,
+                "iterations": solution.iterations, "backend_time": solution.timings["backend"],
+                "objective": solution.objective, "fallback": fallback}
+
+    def submit(self, values: dict, time: float) -> None:
+        self._pending = self.solve(values, time)
+
+    def result(self) -> dict:
+        result, self._pending = self._pending, None
+        return result
+
+    def close(self) -> None:
+        """Nothing to release in-process."""
+
+    def sparse_problem(self, values: dict):
+        """The step's canonical LP/QP in SI units."""
+        t = self.solver.transcription
+        return t.sparse_problem(t.parameter_vector(values))
+
+    def _fallback_solver(self):
+        if self._fallback is None:
+            s = self.settings
+            problem = building_mpc_problem(self.cluster, self.grid, comfort_weight=s.comfort_weight,
+                                           discretisation=s.discretisation, soft_comfort_weight=s.fallback_weight)
+            self._fallback = (problem, problem.ocp.solver(s.backend, **s.backend_options))
+        return self._fallback
+
+
+class WorkerBlock:
+    """An :class:`MPCBlock` in a worker process, driven over a pipe."""
+
+    def __init__(self, cluster: BuildingCluster, settings: MPCBlockSettings, name: str, context) -> None:
+        self.connection, child = context.Pipe()
+        self.process = context.Process(target=_serve, args=(child, cluster, settings, name), daemon=True)
+        self.process.start()
+        child.close()
+
+    def ready(self) -> None:
+        self._receive()
+
+    def submit(self, values: dict, time: float) -> None:
+        self.connection.send((values, time))
+
+    def result(self) -> dict:
+        return self._receive()
+
+    def _receive(self):
+        message = self.connection.recv()
+        if isinstance(message, tuple) and message and message[0] == "error":
+            self.close()
+            raise SccoptError(f"MPC worker failed: {message[1]}")
+        return message
+
+    def close(self) -> None:
+        if self.process.is_alive():
+            try:
+                self.connection.send(None)
+            except (BrokenPipeError, OSError):
+                pass
+            self.process.join(timeout=5)
+            if self.process.is_alive():
+                self.process.terminate()
+        self.connection.close()
+
+
+def start_workers(cluster: BuildingCluster, slices: list[slice], settings: MPCBlockSettings, name: str):
+    """One worker process per block of buildings; returns once every block has built its problem."""
+    context = mp.get_context("spawn")
+    blocks = []
+    for s in slices:
+        index = np.arange(cluster.n_buildings)[s]
+        sub = BuildingCluster.from_parameters([cluster.building(int(i)) for i in index],
+                                              names=[cluster.names[int(i)] for i in index])
+        blocks.append(WorkerBlock(sub, settings, name, context))
+    try:
+        for block in blocks:
+            block.ready()
+    except BaseException:
+        for block in blocks:
+            block.close()
+        raise
+    return blocks
+
+
+def _serve(connection, cluster, settings, name) -> None:  # pragma: no cover - runs in the worker
+    try:
+        block = MPCBlock(cluster, settings, name)
+        connection.send("ready")
+        while True:
+            message = connection.recv()
+            if message is None:
+                break
+            values, time = message
+            connection.send(block.solve(values, time))
+    except (EOFError, KeyboardInterrupt):
+        pass
+    except BaseException as exc:  # report to the controller instead of dying silently
+        connection.send(("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"))
+    finally:
+        connection.close()
