@@ -70,6 +70,67 @@ def plot_load_profile(results: Results, path: Path) -> Path:
     return _save(fig, path)
 
 
+def plot_day_comparison(results: Results, path: Path, day: int | None = None, building: int = 0) -> Path:
+    """Zone temperature of every controller on one day with the comfort band and the occupancy
+    (like the paper's Fig. 5), °C and share present.
+
+    ``day``: index of the day from the start; default the last whole day with occupied hours.
+    """
+    step = results.plant_step
+    per_day = int(round(86400.0 / step))
+    n_days = results.time.size // per_day
+    if n_days == 0:
+        raise SccoptInputError("the run is shorter than one day; no day to compare")
+    occupied_days = [d for d in range(n_days) if np.any(results.comfort.occupied[d * per_day:(d + 1) * per_day])]
+    if day is None:
+        day = occupied_days[-1] if occupied_days else n_days - 1
+    if not 0 <= day < n_days:
+        raise SccoptInputError(f"day = {day} is out of range; allowed: 0 to {n_days - 1}")
+    window = slice(day * per_day, (day + 1) * per_day)
+    hours = (results.time[window] - day * 86400.0) / 3600.0
+    c = results.comfort
+    fig, ax = plt.subplots(figsize=(11, 4.8))
+    ax.fill_between(hours, c.lower[window], c.upper[window], step="post", color="tab:green", alpha=0.12,
+                    label="comfort band")
+    ax.step(hours, c.setpoint[window], where="post", color="tab:green", lw=0.8, ls="--", label="set point")
+    for run in results.runs.values():
+        ax.plot(hours, run.zone_temperature[window, building], lw=1.0, label=run.name)
+    ax.set_xlabel("hour of the day (local standard time)")
+    ax.set_ylabel("zone temperature (°C)")
+    ax.set_xlim(0, 24)
+    ax.set_xticks(range(0, 25, 2))
+    ax.grid(alpha=0.3)
+    twin = ax.twinx()
+    twin.fill_between(hours, 0, results.disturbances.occupancy[window, building], step="post", color="0.6",
+                      alpha=0.25, label="occupancy (truth)")
+    if results.predicted_occupancy is not None:
+        twin.step(hours, results.predicted_occupancy[window, building], where="post", color="0.3", lw=0.8,
+                  ls=":", label="occupancy (predicted)")
+    twin.set_ylim(0, 3)
+    twin.set_yticks([0, 0.5, 1])
+    twin.set_ylabel("share of occupants present")
+    date = (np.datetime64(results.start, "D") + np.timedelta64(day, "D")).astype(str)
+    ax.set_title(f"{date}: {results.cluster.names[building]}", loc="left", fontsize=10)
+    handles = ax.get_legend_handles_labels()[0] + twin.get_legend_handles_labels()[0]
+    labels = ax.get_legend_handles_labels()[1] + twin.get_legend_handles_labels()[1]
+    ax.legend(handles, labels, loc="upper left", fontsize=8, ncol=3)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_occupancy(results: Results, path: Path, building: int = 0) -> Path:
+    """Predicted against true occupancy of one building over the run (like the paper's Fig. 3)."""
+    from sccopt.occupancy import OccupancyHistory, plot_occupancy_prediction
+
+    truth = OccupancyHistory(results.start, results.plant_step, results.disturbances.occupancy)
+    fig = plot_occupancy_prediction(truth, results.predicted_occupancy, building=building,
+                                    threshold=float(results.attributes.get("occupancy_threshold", 0.5)),
+                                    title=f"occupancy of {results.cluster.names[building]}: prediction vs truth")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
 def _time_axis(ax, results: Results) -> None:
     days = results.time[-1] / 86400.0 if results.time.size else 0.0
     if days > 2:
@@ -93,7 +154,12 @@ def plot_all(results: Results, directory: str | Path) -> list[Path]:
     directory = Path(directory)
     if not directory.is_dir():
         raise SccoptInputError(f"output directory {str(directory)!r} does not exist; create it first")
-    return [
+    paths = [
         plot_zone_temperatures(results, directory / "zone_temperature.png"),
         plot_load_profile(results, directory / "load_profile.png"),
     ]
+    if results.time.size * results.plant_step >= 86400.0:
+        paths.append(plot_day_comparison(results, directory / "day_comparison.png"))
+    if results.predicted_occupancy is not None:
+        paths.append(plot_occupancy(results, directory / "occupancy.png"))
+    return paths

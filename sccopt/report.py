@@ -48,8 +48,43 @@ def summarize(results: Results) -> dict:
         whole = _period(results, run, slice(None), step, baseline,
                         {k: [sum(v)] for k, v in per_day_energy.items()}, 0)
         whole["wall_time_s"] = float(run.wall_time)
+        diagnostics = _diagnostics(run)
+        if diagnostics:
+            whole["mpc"] = diagnostics
         out["controllers"][name] = {"days": rows, "total": whole}
+    out["tables"] = _paper_tables(out)
+    for key in ("occupancy_accuracy", "occupancy_false_absent_rate", "occupancy_false_present_rate"):
+        if key in results.attributes:
+            out.setdefault("occupancy", {})[key.removeprefix("occupancy_")] = float(results.attributes[key])
     return out
+
+
+def _diagnostics(run) -> dict:
+    """MPC step statistics: steps, non-optimal steps, fallbacks, iterations and solve times."""
+    d = run.diagnostics
+    if "status" not in d or not len(d["status"]):
+        return {}
+    status = np.asarray(d["status"]).astype(str)
+    return {
+        "steps": int(status.size),
+        "non_optimal_steps": int(np.sum(status != "optimal")),
+        "fallback_steps": int(np.sum(np.asarray(d.get("fallback", np.zeros(status.size)), dtype=bool))),
+        "mean_iterations": float(np.mean(d["iterations"])),
+        "mean_solve_time_s": float(np.mean(d["solve_time"])),
+        "max_solve_time_s": float(np.max(d["solve_time"])),
+        "mean_backend_time_s": float(np.mean(d["backend_time"])) if "backend_time" in d else None,
+    }
+
+
+def _paper_tables(summary: dict) -> dict:
+    """The paper's Table 1 (daily savings, Eq. 11) and Table 2 (daily DI, DII, Eq. 12-13), by controller."""
+    baseline = summary["baseline"]
+    savings = {name: [{"date": r["date"], "savings_kwh": r["savings_kwh"], "savings_percent": r["savings_percent"]}
+                      for r in data["days"]]
+               for name, data in summary["controllers"].items() if name != baseline}
+    comfort = {name: [{"date": r["date"], "di_c": r["di_c"], "dii_c": r["dii_c"]} for r in data["days"]]
+               for name, data in summary["controllers"].items()}
+    return {"savings": savings, "comfort": comfort}
 
 
 def _period(results, run, window, step, baseline, energies, i) -> dict:
@@ -128,9 +163,46 @@ def format_summary(summary: dict) -> str:
         widths = [max(len(header[j]), *(len(r[j]) for r in rows)) for j in range(len(header))]
         lines.append("  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True)))
         lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    lines += _format_tables(summary)
+    if "occupancy" in summary:
+        o = summary["occupancy"]
+        lines.append(f"\noccupancy prediction over the run: accuracy {100 * o['accuracy']:.1f} %, false absent "
+                     f"{100 * o['false_absent_rate']:.1f} %, false present {100 * o['false_present_rate']:.1f} %")
+    for name, data in summary["controllers"].items():
+        mpc = data["total"].get("mpc")
+        if mpc:
+            lines.append(f"{name}: {mpc['steps']} MPC steps, {mpc['non_optimal_steps']} not optimal, "
+                         f"{mpc['fallback_steps']} soft-bound fallbacks, {mpc['mean_iterations']:.0f} iterations "
+                         f"and {1e3 * mpc['mean_solve_time_s']:.1f} ms per step (max {mpc['max_solve_time_s']:.2f} s)")
     if any(not r["complete"] for d in summary["controllers"].values() for r in d["days"]):
         lines.append("\n* partial day")
     return "\n".join(lines)
+
+
+def _format_tables(summary: dict) -> list[str]:
+    tables = summary.get("tables", {})
+    savings, comfort = tables.get("savings", {}), tables.get("comfort", {})
+    lines: list[str] = []
+    dates = [r["date"] for r in next(iter(summary["controllers"].values()))["days"]]
+    if savings and summary["baseline"]:
+        lines += ["", f"Table 1 - energy savings per day against {summary['baseline']} (Eq. 11)"]
+        header = ["day"] + [f"{name} {unit}" for name in savings for unit in ("kWh", "%")]
+        rows = [[d] + [_cell(savings[n][i], k, "{:.2f}") for n in savings for k in ("savings_kwh", "savings_percent")]
+                for i, d in enumerate(dates)]
+        lines += _table(header, rows)
+    if comfort:
+        lines += ["", "Table 2 - comfort per day, °C (DI Eq. 12, DII Eq. 13)"]
+        header = ["day"] + [f"{name} {k}" for name in comfort for k in ("DI", "DII")]
+        rows = [[d] + [_cell(comfort[n][i], k, "{:.3f}") for n in comfort for k in ("di_c", "dii_c")]
+                for i, d in enumerate(dates)]
+        lines += _table(header, rows)
+    return lines
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    widths = [max(len(header[j]), *(len(r[j]) for r in rows)) for j in range(len(header))]
+    return ["  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True))] + \
+        ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
 
 
 def _cell(row: dict, key: str, fmt: str) -> str:

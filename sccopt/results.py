@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -112,6 +113,7 @@ def _write(f: h5py.File, r: Results) -> None:
     for key, value in r.attributes.items():
         f.attrs[key] = value
     f.attrs["schema"] = SCHEMA
+    f.attrs["controllers"] = json.dumps(list(r.runs))
     f.attrs["created_utc"] = datetime.now(UTC).isoformat(timespec="seconds")
     _dataset(f, "time", r.time, "s", description="seconds from the start attribute")
     comfort = f.create_group("comfort")
@@ -183,7 +185,9 @@ def load_results(path: str | Path) -> Results:
             archetypes=tuple(s.decode() if isinstance(s, bytes) else s for s in b["archetypes"][()]),
         )
         runs = {}
-        for name, g in f["controllers"].items():
+        order = json.loads(attributes.get("controllers", "[]")) or list(f["controllers"])
+        for name in order:
+            g = f["controllers"][name]
             runs[name] = ControllerRun(
                 name=name,
                 time=time,
