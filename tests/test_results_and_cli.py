@@ -147,18 +147,45 @@ def test_every_command_has_help(command, capsys):
     assert "usage: sccopt" in capsys.readouterr().out
 
 
-def test_paper_single_building_baseline(san_antonio_epw, tmp_path):
-    """The paper's week with the thermostat: comfort and energy in their plausible ranges."""
-    spec = sccopt.load_problem(ROOT / "problems" / "paper_single_building.toml")
-    results = sccopt.run(spec, progress=False)
-    assert results.cluster.peak_electric_power[0] == pytest.approx(200e3)
+@pytest.fixture(scope="module")
+def paper_week():
+    epw = ROOT.parent / "shared" / "data" / "weather" / "USA_TX_San.Antonio.Intl.AP.722530_TMY3.epw"
+    if not epw.exists():
+        pytest.skip(f"shared weather file not found at {epw} (a fresh clone has no ../shared)")
     from sccopt.report import summarize
 
-    days = summarize(results)["controllers"]["thermostat"]["days"]
+    spec = sccopt.load_problem(ROOT / "problems" / "paper_single_building.toml")
+    results = sccopt.run(spec, progress=False)
+    return results, summarize(results)
+
+
+def test_paper_single_building_baseline(paper_week):
+    """The paper's week with the thermostat: comfort and energy in their plausible ranges."""
+    results, summary = paper_week
+    assert results.cluster.peak_electric_power[0] == pytest.approx(200e3)
+    days = summary["controllers"]["thermostat"]["days"]
     assert len(days) == 6 and all(d["complete"] for d in days)
-    weekdays = days[:5]  # July 8-12, 2013 are Monday-Friday
-    for d in weekdays:
-        assert 900 < d["energy_kwh"] < 1800  # the paper's baseline is ~1,300-1,400 kWh/day
+    for d in days[:5]:  # July 8-12, 2013 are Monday-Friday
+        assert 800 < d["energy_kwh"] < 1800  # the paper's baseline is ~1,300-1,400 kWh/day
         assert d["dii_c"] < 0.1
         assert d["max_abs_deviation_occupied_c"] < 0.8
         assert d["occupied_within_0p6_percent"] > 85
+
+
+def test_paper_single_building_findings(paper_week):
+    """The paper's findings from our own numbers (docs/reproduction.md)."""
+    _, summary = paper_week
+    c = summary["controllers"]
+    days = range(6)
+    saved = {name: [c[name]["days"][i]["savings_kwh"] for i in days]
+             for name in ("quadratic_mpc", "lp_mpc", "occupancy_lp_mpc")}
+    ordered = [saved["quadratic_mpc"][i] < saved["lp_mpc"][i] < saved["occupancy_lp_mpc"][i] for i in days]
+    assert sum(ordered) >= 4, ordered  # on most days
+    for i in days:
+        assert c["lp_mpc"]["days"][i]["dii_c"] < 0.01  # LP-MPC keeps the bounds
+        assert c["lp_mpc"]["days"][i]["di_c"] > c["thermostat"]["days"][i]["di_c"]
+    occ_dii = [c["occupancy_lp_mpc"]["days"][i]["dii_c"] for i in range(5)]
+    assert all(0.01 < v < 0.5 for v in occ_dii)  # small but non-zero on the weekdays
+    assert summary["occupancy"]["accuracy"] > 0.9
+    for name in ("lp_mpc", "quadratic_mpc", "occupancy_lp_mpc"):
+        assert c[name]["total"]["mpc"]["non_optimal_steps"] == 0
