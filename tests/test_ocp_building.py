@@ -162,3 +162,17 @@ def test_day_qp_through_every_qp_backend(day_problems, backend):
     _, qp, values = day_problems
     solution = qp.ocp.solver(backend).solve(values, require_optimal=True)
     assert solution.objective == pytest.approx(_reference(qp, values), rel=1e-4)
+
+
+def test_highs_decides_infeasibility_cold_after_warm_solves(cluster):
+    grid = TimeGrid(300.0, 12)
+    problem = building_mpc_problem(cluster, grid)
+    solver = problem.ocp.solver("highs")
+    good = _values(problem, 2, grid.n)
+    assert solver.solve(good).ok
+    bad = dict(good, upper=np.full((2, grid.n), 15.0), lower=np.full((2, grid.n), 14.0))
+    infeasible = solver.solve(bad)
+    assert infeasible.status is SolveStatus.INFEASIBLE
+    assert infeasible.result.info.get("cold_rerun") is True  # not decided from the stale basis
+    again = solver.solve(good, require_optimal=True)
+    assert again.objective == pytest.approx(problem.ocp.solver("highs").solve(good).objective, rel=1e-9)

@@ -54,6 +54,7 @@ class HighsBackend(Backend):
     def __init__(self, **options: Any) -> None:
         super().__init__(**{**DEFAULT_OPTIONS, **options})
         self._highs = None
+        self._warm = False
         if self.available():
             self._new_highs()  # checks the options now, not at the first setup
 
@@ -83,6 +84,7 @@ class HighsBackend(Backend):
         import highspy
 
         self._accept(problem)
+        self._warm = False
         highs = self._new_highs()
         lp = highspy.HighsLp()
         lp.num_col_, lp.num_row_ = problem.n_variables, problem.n_rows
@@ -149,7 +151,16 @@ class HighsBackend(Backend):
                 h.setOptionValue("presolve", self.options.get("presolve", "choose"))
             status, iterations = h.getModelStatus(), iterations + self._iterations()
             info["presolve_off_rerun"] = True
+        if status != highspy.HighsModelStatus.kOptimal and self._warm:
+            # a warm start from the previous basis can end in a spurious infeasibility (seen on
+            # the building LP-MPC: a fresh solve of the same step is optimal); decide cold
+            h.clearSolver()
+            h.setOptionValue("presolve", self.options.get("presolve", "choose"))
+            h.run()
+            status, iterations = h.getModelStatus(), iterations + self._iterations()
+            info["cold_rerun"] = True
         elapsed = time.perf_counter() - started
+        self._warm = status == highspy.HighsModelStatus.kOptimal
         if status == highspy.HighsModelStatus.kOptimal and "presolve" not in self.options:
             # re-solves start from this optimal basis; presolve would only cost time (measured:
             # 61 -> 54 ms per step on a 130-building, 12-h LP-MPC)
