@@ -21,7 +21,8 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     run = sub.add_parser("run", help="simulate a problem file (default: the built-in problem)",
-                         description="Simulate every controller of a problem file and write an HDF5 results file.")
+                         description="Simulate every controller of a problem file (or a grid-only problem: "
+                                     "a [grid] table and no [buildings]) and write an HDF5 results file.")
     run.add_argument("problem", nargs="?", help="problem file (TOML); omitted: the built-in default problem")
     run.add_argument("-o", "--output", help="results file (default: NAME.h5 in the current directory)")
     run.add_argument("--weather", help="weather file (EPW, TMY3 .csv, TMY2 .tm2) replacing the problem's")
@@ -79,10 +80,52 @@ def _export(args) -> int:
     return 0
 
 
+def _is_grid_problem(path: str | None) -> bool:
+    if path is None or not Path(path).is_file():
+        return False
+    from sccopt.grid.problem import is_grid_problem
+
+    try:
+        return is_grid_problem(Path(path).read_text())
+    except Exception:  # not TOML: let the regular loader report it
+        return False
+
+
+def _is_grid_results(path: str) -> bool:
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            return f.attrs.get("kind") == "grid"
+    except OSError:
+        return False
+
+
+def _run_grid(args) -> int:
+    from sccopt.grid.problem import load_grid_problem
+    from sccopt.grid.run import format_grid_summary, grid_summary, run_grid_problem, write_grid_results
+    from sccopt.results import check_output_path
+
+    if args.weather:
+        from sccopt.errors import SccoptInputError
+
+        raise SccoptInputError("--weather does not apply to a grid-only problem (it has no buildings)")
+    problem = load_grid_problem(args.problem)
+    output = check_output_path(args.output or f"{problem.name}.h5")
+    results = run_grid_problem(args.problem)
+    write_grid_results(output, results)
+    if not args.quiet:
+        print(format_grid_summary(grid_summary(results)))
+        print(f"\nresults written to {output}")
+    return 0
+
+
 def _run(args) -> int:
     import sccopt
     from sccopt.results import check_output_path
 
+    if _is_grid_problem(args.problem):
+        return _run_grid(args)
     spec = sccopt.load_problem(args.problem)
     output = check_output_path(args.output or f"{spec.name}.h5")
     results = sccopt.run(spec, weather_file=args.weather, progress=False if args.quiet else None)
@@ -99,6 +142,12 @@ def _report(args) -> int:
     from sccopt.report import format_summary, summarize
     from sccopt.results import load_results
 
+    if Path(args.results).is_file() and _is_grid_results(args.results):
+        from sccopt.grid.run import format_grid_summary, grid_summary, load_grid_results
+
+        summary = grid_summary(load_grid_results(args.results))
+        print(json.dumps(summary, indent=2) if args.json else format_grid_summary(summary))
+        return 0
     summary = summarize(load_results(args.results))
     print(json.dumps(summary, indent=2) if args.json else format_summary(summary))
     return 0
@@ -108,6 +157,17 @@ def _plot(args) -> int:
     from sccopt.plots import plot_all
     from sccopt.results import load_results
 
+    if Path(args.results).is_file() and _is_grid_results(args.results):
+        from sccopt.grid.run import load_grid_results, plot_grid_results
+
+        directory = Path(args.output_dir)
+        if not directory.is_dir():
+            from sccopt.errors import SccoptInputError
+
+            raise SccoptInputError(f"output directory {str(directory)!r} does not exist; create it first")
+        for path in plot_grid_results(load_grid_results(args.results), directory):
+            print(path)
+        return 0
     for path in plot_all(load_results(args.results), Path(args.output_dir)):
         print(path)
     return 0

@@ -80,8 +80,11 @@ def test_not_toml_and_missing_file(tmp_path):
 
 def test_shipped_problems_validate():
     assert load_problem(None).name == "default"
+    from sccopt.grid.problem import is_grid_problem, load_grid_problem
+
     for path in sorted((ROOT / "problems").glob("*.toml")):
-        assert load_problem(path).name == path.stem
+        loader = load_grid_problem if is_grid_problem(path.read_text()) else load_problem
+        assert loader(path).name == path.stem
 
 
 def test_every_key_is_documented_in_problems_readme():

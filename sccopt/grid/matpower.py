@@ -176,9 +176,10 @@ def network_from_matpower(case: dict[str, Any], dynamics: list[dict[str, float |
     base = float(case["baseMVA"])
     if not (math.isfinite(base) and base > 0):
         raise SccoptInputError(f"{name}: mpc.baseMVA = {base!r} is not allowed; a number > 0 is required")
-    bus = np.atleast_2d(np.asarray(case["bus"], dtype=float))
-    gen = np.atleast_2d(np.asarray(case["gen"], dtype=float))
-    branch = np.atleast_2d(np.asarray(case["branch"], dtype=float))
+    # as Python floats (.tolist()) so that the data classes hold plain numbers
+    bus = np.atleast_2d(np.asarray(case["bus"], dtype=float)).tolist()
+    gen = np.atleast_2d(np.asarray(case["gen"], dtype=float)).tolist()
+    branch = np.atleast_2d(np.asarray(case["branch"], dtype=float)).tolist()
     buses = []
     for row in bus:
         kind = int(row[1])
@@ -233,7 +234,7 @@ def _costs(gencost: Any, n_gen: int, name: str) -> list[tuple[float, float, floa
         if n > 3 and any(c != 0 for c in coefficients[: n - 3]):
             raise SccoptInputError(f"{name}: gencost row {i + 1} is a polynomial of degree {n - 1}; degree <= 2 "
                                    "(a quadratic cost) is supported")
-        padded = [0.0] * max(0, 3 - n) + coefficients[-3:]
+        padded = [0.0] * max(0, 3 - n) + [float(c) for c in coefficients[-3:]]
         out.append((padded[0], padded[1], padded[2]))
     return out
 
@@ -278,7 +279,7 @@ def read_matpower(path: str | Path, dynamics: str | Path | None = None, frequenc
     except FileNotFoundError:
         raise SccoptInputError(f"case = {str(path)!r}: the file does not exist") from None
     case = parse_matpower(text, source=str(path))
-    n_gen = int(np.sum(case["gen"][:, 7] > 0))
+    n_gen = int(np.sum(np.asarray(case["gen"])[:, 7] > 0))
     beside = path.with_suffix(".dynamics.toml")
     if dynamics is None and beside.exists():
         dynamics = beside

@@ -302,6 +302,19 @@ class Network:
         """A copy with the same field changes applied to every generator (e.g. ``damping_pu=0.0``)."""
         return replace(self, generators=tuple(replace(g, **changes) for g in self.generators))
 
+    def rebased(self, base_mva: float) -> Network:
+        """The same network in per unit on another system base (physics unchanged).
+
+        Reactances and droops scale by ``new/old``; inertias H and dampings D by ``old/new``.
+        """
+        new = positive_finite(f"{self.name}.base_mva", base_mva)
+        ratio = new / self.base_mva
+        lines = tuple(replace(ln, x=ln.x * ratio) for ln in self.lines)
+        gens = tuple(replace(g, inertia_s=g.inertia_s / ratio, damping_pu=g.damping_pu / ratio,
+                             transient_reactance_pu=g.transient_reactance_pu * ratio,
+                             droop_pu=None if g.droop_pu is None else g.droop_pu * ratio) for g in self.generators)
+        return replace(self, lines=lines, generators=gens, base_mva=new)
+
     def with_frequency_sensitivity(self, value: float) -> Network:
         """A copy with another load frequency sensitivity (pu per pu)."""
         return replace(self, frequency_sensitivity=value)
