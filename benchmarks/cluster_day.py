@@ -40,6 +40,7 @@ name = "lp_mpc"
 type = "lp_mpc"
 horizon_h = {horizon}
 workers = {workers}
+{options}
 """
 
 
@@ -49,10 +50,13 @@ def main(argv=None) -> None:
     parser.add_argument("--horizon-h", type=float, default=12.0)
     parser.add_argument("--hours", type=float, default=24.0, help="simulated hours (default one day)")
     parser.add_argument("--workers", type=int, default=1, help="processes the buildings are split over")
+    parser.add_argument("--devex", action="store_true", help="HiGHS dual simplex with Devex pricing")
     args = parser.parse_args(argv)
     large = max(1, args.buildings * 3 // 13)
     spec = parse_problem(PROBLEM.format(days=args.hours / 24, medium=args.buildings - large, large=large,
-                                        horizon=args.horizon_h, workers=args.workers))
+                                        horizon=args.horizon_h, workers=args.workers,
+                                        options="backend_options = { simplex_dual_edge_weight_strategy = 1 }"
+                                        if args.devex else ""))
     scenario = sccopt.build_scenario(spec)
     setup = prepare_run(scenario, progress=False)
     from sccopt.scenario.runner import make_controller

@@ -57,8 +57,8 @@ def test_scaling_does_not_change_the_solution(cluster):
     grid = TimeGrid(300.0, 48)
     problem = building_mpc_problem(cluster, grid)
     values = _values(problem, cluster.n_buildings, grid.n)
-    scaled = problem.ocp.solver("highs", scaling="auto").solve(values, require_optimal=True)
-    plain = problem.ocp.solver("highs", scaling="none").solve(values, require_optimal=True)
+    scaled = problem.ocp.solver("highs", problem_scaling="auto").solve(values, require_optimal=True)
+    plain = problem.ocp.solver("highs", problem_scaling="none").solve(values, require_optimal=True)
     assert scaled.objective == pytest.approx(plain.objective, rel=1e-7)
 
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass, fields
 
 import casadi as ca
 import numpy as np
+import scipy.sparse as sp
 
 from sccopt.buildings import BuildingCluster
 from sccopt.control.building_problem import permuted_cluster_model
@@ -85,7 +86,9 @@ def joint_problem(cluster: BuildingCluster, grid_model: GridModel, grid: MultiRa
     Parameters set each window: ``initial_wall``, ``initial_zone`` (n_b,), ``ambient`` (1, S+1),
     ``solar``, ``internal`` (n_b, S+1), ``lower``, ``upper``, ``setpoint`` (n_b, S), ``plan``
     (n_b, S) cooling of the building LP-MPC's plan, W; ``grid_initial`` (n_x,), ``fixed_load``
-    (n_bus, F+1) pu, ``misc_load`` (n_b, F+1) pu, ``previous_power`` (n_gen,) pu; S slow, F fast steps.
+    (n_bus, F+1) pu, ``misc_load`` (n_bus, F+1) pu (the buildings' miscellaneous load summed per bus),
+    ``previous_power`` (n_gen,) pu; S slow, F fast steps. The grid model's own building inputs are
+    not used: building loads enter as per-bus aggregates.
     """
     if grid_model.n_buildings != cluster.n_buildings:
         raise SccoptInputError(f"the grid model connects {grid_model.n_buildings} buildings; the cluster has "
@@ -111,7 +114,7 @@ def joint_problem(cluster: BuildingCluster, grid_model: GridModel, grid: MultiRa
         "grid_initial": ocp.parameter(grid_model.model.n_x, 1, "grid_initial", value=x0),
         "fixed_load": ocp.parameter(net.n_bus, F + 1, "fixed_load",
                                     value=np.tile(w0[grid_model.fixed_load_disturbances][:, None], F + 1)),
-        "misc_load": ocp.parameter(n, F + 1, "misc_load", value=np.zeros((n, F + 1))),
+        "misc_load": ocp.parameter(net.n_bus, F + 1, "misc_load", value=np.zeros((net.n_bus, F + 1))),
         "previous_power": ocp.parameter(net.n_gen, 1, "previous_power", value=u0[grid_model.mechanical_power_inputs]),
     }
     inf = ca.DM.inf(n, S)
@@ -135,11 +138,19 @@ def joint_problem(cluster: BuildingCluster, grid_model: GridModel, grid: MultiRa
     pmax = np.array([g.pmax_mw for g in net.generators]) / net.base_mva
     power = ocp.control(net.n_gen, grid.fast, "mechanical_power", lower=np.repeat(pmin[:, None], F, axis=1),
                         upper=np.repeat(np.minimum(pmax, 1e3)[:, None], F, axis=1))
+    # buildings' HVAC electric power summed per bus (an explicit slow variable, so that each fast
+    # bus-balance row references one aggregate instead of every building: a much sparser QP)
     base_w = net.base_mva * 1e6
-    to_pu = to_dm(np.diag(1.0 / (np.asarray(cluster.cop) * base_w)))
-    hvac_pu = ca.mtimes(to_pu, grid.hold(cooling))  # (n, F): electric power held over fast steps, pu
-    ocp.dynamics(grid_model.model, grid_state, ca.vertcat(power, hvac_pu), ca.vertcat(q["fixed_load"], q["misc_load"]),
-                 grid=grid.fast, method="bdf", order=bdf_order, name="grid_dynamics")
+    incidence = sp.csr_array(grid_model.building_incidence * (1.0 / (np.asarray(cluster.cop) * base_w))[None, :])
+    bus_hvac = ocp.variable(net.n_bus, S, "bus_hvac", lower=0.0, scale=0.1)
+    ocp.subject_to(bus_hvac == ca.mtimes(to_dm(incidence), cooling), "bus_hvac_sum")
+    hvac_pu = grid.hold(bus_hvac)  # (n_bus, F) on the fast intervals, pu
+    # implicit methods use w at the end of each interval: point j carries interval j-1's value
+    bus_load = q["fixed_load"] + q["misc_load"] + ca.horzcat(hvac_pu[:, :1], hvac_pu)
+    n_b = grid_model.n_buildings  # the model's per-building inputs are unused (zero): loads enter per bus
+    ocp.dynamics(grid_model.model, grid_state, ca.vertcat(power, ca.MX(n_b, F)),
+                 ca.vertcat(bus_load, ca.MX(n_b, F + 1)), grid=grid.fast, method="bdf", order=bdf_order,
+                 name="grid_dynamics")
     if ramp_limit_mw_per_min is not None:
         step_limit = ramp_limit_mw_per_min / net.base_mva * h_fast / 60.0
         steps = ca.horzcat(power[:, :1] - q["previous_power"], ca.diff(power, 1, 1))

@@ -239,11 +239,20 @@ class OptimalControlProblem:
 
         return Transcription(self, scaling=scaling)
 
-    def solver(self, backend: str = "highs", scaling: str = "auto", **options):
-        """A persistent solver: transcribed once, re-solved with new parameter values."""
+    def solver(self, backend: str = "highs", *, problem_scaling: str | None = None, **options):
+        """A persistent solver: transcribed once, re-solved with new parameter values.
+
+        ``options`` go to the backend. ``problem_scaling`` ("auto", "user" or "none") defaults to
+        "user" for OSQP, which equilibrates the problem itself (measured: our Ruiz pass on top of
+        OSQP's stalls it on the joint building-grid QP), and to "auto" for the other backends.
+        """
+        from sccopt.backends import get_backend
         from sccopt.ocp.solver import OCPSolver
 
-        return OCPSolver(self.transcribe(scaling=scaling), backend, **options)
+        native = get_backend(backend, **options)
+        if problem_scaling is None:
+            problem_scaling = "user" if native.name in ("osqp", "casadi_osqp") else "auto"
+        return OCPSolver(self.transcribe(scaling=problem_scaling), native)
 
     # --- helpers ----------------------------------------------------------------------------
 

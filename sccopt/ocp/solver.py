@@ -71,11 +71,17 @@ class OCPSolution:
 class OCPSolver:
     """Holds one native backend object for a transcription and feeds it new vectors per solve."""
 
-    def __init__(self, transcription: Transcription, backend: str = "highs", **options) -> None:
+    def __init__(self, transcription: Transcription, backend="highs", **options) -> None:
         from sccopt.backends import get_backend
+        from sccopt.backends.base import Backend
 
         self.transcription = transcription
-        self.backend = get_backend(backend, problem_class=transcription.problem_class, **options)
+        if isinstance(backend, Backend):
+            if transcription.problem_class not in backend.problem_classes:
+                raise SccoptInputError(f"backend {backend.name!r} cannot solve a {transcription.problem_class.upper()}")
+            self.backend = backend
+        else:
+            self.backend = get_backend(backend, problem_class=transcription.problem_class, **options)
         self._ready = False
         self.solves = 0
 
