@@ -74,7 +74,7 @@ def main(argv=None) -> None:
     day = 24.0 / args.hours
     print(f"LP-MPC, {cluster.n_buildings} buildings in {args.workers} process(es), horizon {args.horizon_h:g} h, "
           f"{steps} MPC steps "
-          f"({args.hours:g} h simulated); statuses: {dict(zip(*np.unique(d['status'], return_counts=True)))}")
+          f"({args.hours:g} h simulated); statuses: {dict(zip(*np.unique(d['status'], return_counts=True), strict=True))}")
     print(f"wall time: {wall:.2f} s  -> {wall * day:.2f} s per simulated day "
           f"({wall / (steps * cluster.n_buildings) * 1e3:.3f} ms per building-step)")
     print(f"bare backend time (HiGHS update + solve; the slowest block per step with workers): "
