@@ -74,12 +74,14 @@ def main(argv=None) -> None:
     day = 24.0 / args.hours
     print(f"LP-MPC, {cluster.n_buildings} buildings in {args.workers} process(es), horizon {args.horizon_h:g} h, "
           f"{steps} MPC steps "
-          f"({args.hours:g} h simulated); statuses: {dict(zip(*np.unique(d['status'], return_counts=True), strict=True))}")
+          f"({args.hours:g} h simulated); statuses: "
+          f"{dict(zip(*np.unique(d['status'], return_counts=True), strict=True))}")
     print(f"wall time: {wall:.2f} s  -> {wall * day:.2f} s per simulated day "
           f"({wall / (steps * cluster.n_buildings) * 1e3:.3f} ms per building-step)")
     print(f"bare backend time (HiGHS update + solve; the slowest block per step with workers): "
           f"{d['backend_time'].sum():.2f} s "
-          f"(mean {d['backend_time'].mean() * 1e3:.1f} ms, median {np.median(d['backend_time']) * 1e3:.1f} ms per step, "
+          f"(mean {d['backend_time'].mean() * 1e3:.1f} ms, "
+          f"median {np.median(d['backend_time']) * 1e3:.1f} ms per step, "
           f"first step {d['backend_time'][0]:.2f} s); sccopt around it: "
           f"{(d['solve_time'] - d['backend_time']).sum():.2f} s; problem build + plant: {build:.2f} s")
     print(f"ratio wall / bare backend: {wall / d['backend_time'].sum():.2f}")
