@@ -8,6 +8,7 @@ that an MPC step moves (``q``, ``l``, ``u``, ``lb``, ``ub``); the matrices ``P``
 from __future__ import annotations
 
 import enum
+import importlib
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -97,9 +98,18 @@ class Backend(ABC):
     def solve(self, warm_start: np.ndarray | None = None) -> BackendResult:
         """Solve the current problem; never raises for infeasible/unbounded (see ``status``)."""
 
+    #: the Python module of the native library (``None``: nothing to import)
+    native_module: ClassVar[str | None] = None
+
     @classmethod
     def available(cls) -> bool:
-        """True if the backend's native library can be imported on this machine."""
+        """True if the backend's native library (:attr:`native_module`) imports on this machine."""
+        if cls.native_module is None:
+            return True
+        try:
+            importlib.import_module(cls.native_module)
+        except ImportError:
+            return False
         return True
 
     # Helpers shared by the backends (additive: the abstract interface above is unchanged).

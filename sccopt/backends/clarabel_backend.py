@@ -50,6 +50,7 @@ class ClarabelBackend(Backend):
 
     name: ClassVar[str] = "clarabel"
     problem_classes: ClassVar[frozenset[str]] = frozenset({"lp", "qp"})
+    native_module: ClassVar[str | None] = "clarabel"
 
     def __init__(self, **options: Any) -> None:
         super().__init__(**{**DEFAULT_OPTIONS, **options})
@@ -58,15 +59,6 @@ class ClarabelBackend(Backend):
         self.rebuilds = 0
         if self.available():
             self._settings()  # checks the options now
-
-    @classmethod
-    def available(cls) -> bool:
-        """True if clarabel imports."""
-        try:
-            import clarabel  # noqa: F401
-        except ImportError:
-            return False
-        return True
 
     def _settings(self):
         import clarabel

@@ -50,6 +50,7 @@ class HighsBackend(Backend):
 
     name: ClassVar[str] = "highs"
     problem_classes: ClassVar[frozenset[str]] = frozenset({"lp", "qp"})
+    native_module: ClassVar[str | None] = "highspy"
 
     def __init__(self, **options: Any) -> None:
         super().__init__(**{**DEFAULT_OPTIONS, **options})
@@ -69,15 +70,6 @@ class HighsBackend(Backend):
                     "see https://ergo-code.github.io/HiGHS/stable/options/definitions/"
                 )
         return highs
-
-    @classmethod
-    def available(cls) -> bool:
-        """True if highspy imports."""
-        try:
-            import highspy  # noqa: F401
-        except ImportError:
-            return False
-        return True
 
     def setup(self, problem: SparseProblem) -> None:
         """Create the ``Highs`` object, set the options and pass the model (with its Hessian)."""

@@ -29,6 +29,7 @@ class LinprogBackend(Backend):
 
     name: ClassVar[str] = "linprog"
     problem_classes: ClassVar[frozenset[str]] = frozenset({"lp"})
+    native_module: ClassVar[str | None] = "scipy.optimize"
 
     def __init__(self, **options: Any) -> None:
         unknown = sorted(set(options) - set(ALLOWED_OPTIONS))
@@ -36,15 +37,6 @@ class LinprogBackend(Backend):
             raise SccoptInputError(f"linprog option {unknown[0]} = {options[unknown[0]]!r} is not allowed; "
                                    f"allowed: {', '.join(ALLOWED_OPTIONS)}")
         super().__init__(**{"method": "highs", **options})
-
-    @classmethod
-    def available(cls) -> bool:
-        """True if scipy.optimize imports."""
-        try:
-            import scipy.optimize  # noqa: F401
-        except ImportError:
-            return False
-        return True
 
     def setup(self, problem: SparseProblem) -> None:
         """Record the problem (linprog has no persistent object)."""

@@ -40,21 +40,13 @@ class OsqpBackend(Backend):
 
     name: ClassVar[str] = "osqp"
     problem_classes: ClassVar[frozenset[str]] = frozenset({"lp", "qp"})
+    native_module: ClassVar[str | None] = "osqp"
 
     def __init__(self, **options: Any) -> None:
         merged = {**DEFAULT_OPTIONS, **options}
         self.accept_inaccurate = bool(merged.pop("accept_inaccurate", ACCEPT_INACCURATE))
         super().__init__(**merged)
         self._solver = None
-
-    @classmethod
-    def available(cls) -> bool:
-        """True if osqp imports."""
-        try:
-            import osqp  # noqa: F401
-        except ImportError:
-            return False
-        return True
 
     def setup(self, problem: SparseProblem) -> None:
         """Build the OSQP solver (scaling, factorisation) for ``problem``."""

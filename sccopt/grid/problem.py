@@ -17,7 +17,7 @@ from sccopt.grid.cases import BUILT_IN, built_in_case
 from sccopt.grid.matpower import read_matpower
 from sccopt.grid.network import Network
 from sccopt.grid.simulate import LoadStep
-from sccopt.scenario.schema import REQUIRED, Key, validate_table
+from sccopt.scenario.schema import Key, keys_table, validate_table
 
 METHODS = ("bdf", "implicit_euler", "trapezoid", "radau")
 
@@ -176,28 +176,7 @@ def _network(grid: dict, governor: dict, base_dir: Path) -> Network:
 
 def grid_keys_markdown() -> str:
     """The key tables of docs/grid.md, generated from :data:`GRID_TOP` and :data:`GRID_SECTIONS`."""
-    def row(full: str, key: Key) -> str:
-        default = "required" if key.default is REQUIRED else ("–" if key.default is None else f"`{key.default!r}`")
-        extra = []
-        if key.low is not None and key.high is not None:
-            extra.append(f"{key.low} to {key.high}")
-        elif key.low is not None:
-            extra.append(f">= {key.low}")
-        if key.positive:
-            extra.append("> 0")
-        if key.choices:
-            extra.append("one of " + ", ".join(key.choices))
-        allowed = f" ({'; '.join(extra)})" if extra else ""
-        return f"| `{full}` | {key.kind} | {default} | {key.doc}{allowed} |"
-
-    header = "| key | type | default | meaning |\n|---|---|---|---|"
-    lines = ["Top level:", "", header]
-    lines += [row(k, v) for k, v in GRID_TOP.items() if v.kind not in ("table", "list[table]")]
-    for section, keys in GRID_SECTIONS.items():
-        title = "[[disturbance]]" if section == "disturbance" else f"[{section}]"
-        lines += ["", f"#### `{title}`", "", header]
-        lines += [row(f"{section}.{k}", v) for k, v in keys.items()]
-    return "\n".join(lines)
+    return keys_table(GRID_TOP, GRID_SECTIONS, {"disturbance": "[[disturbance]]"}, heading="####")
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ from typing import Any
 
 from sccopt.control.comfort import WEEKDAY_NAMES
 from sccopt.errors import ProblemFileError
-from sccopt.scenario.schema import REQUIRED, Key, validate_table
+from sccopt.scenario.schema import REQUIRED, Key, keys_table, validate_table
 
 DEFAULT_PROBLEM = "default.toml"
 CONTROLLER_TYPES = ("thermostat", "lp_mpc", "quadratic_mpc", "occupancy_lp_mpc")
@@ -272,31 +272,7 @@ __all__ = ["REQUIRED", "ProblemSpec", "load_problem", "parse_problem", "document
 
 def keys_markdown() -> str:
     """The key tables of problems/README.md, generated from :data:`TOP` and :data:`SECTIONS`."""
-    def row(full: str, key: Key) -> str:
-        default = "required" if key.default is REQUIRED else ("–" if key.default is None else f"`{key.default!r}`")
-        extra = []
-        if key.low is not None and key.high is not None:
-            extra.append(f"{key.low} to {key.high}")
-        elif key.low is not None:
-            extra.append(f">= {key.low}")
-        elif key.high is not None:
-            extra.append(f"<= {key.high}")
-        if key.positive:
-            extra.append("> 0")
-        if key.choices:
-            extra.append("one of " + ", ".join(key.choices))
-        allowed = f" ({'; '.join(extra)})" if extra else ""
-        return f"| `{full}` | {key.kind} | {default} | {key.doc}{allowed} |"
-
-    header = "| key | type | default | meaning |\n|---|---|---|---|"
-    lines = ["Top level:", "", header]
-    lines += [row(k, v) for k, v in TOP.items() if v.kind not in ("table", "list[table]")]
-    titles = {"buildings.group": "[[buildings.group]]", "controller": "[[controller]]"}
-    for section, keys in SECTIONS.items():
-        lines += ["", f"### `{titles.get(section, f'[{section}]')}`", "", header]
-        lines += [row(f"{section}.{k}", v) for k, v in keys.items()]
-    return "\n".join(lines)
-
+    return keys_table(TOP, SECTIONS, {"buildings.group": "[[buildings.group]]", "controller": "[[controller]]"})
 
 if __name__ == "__main__":
     print(keys_markdown())

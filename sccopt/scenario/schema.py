@@ -111,3 +111,31 @@ def _check_value(full: str, value: Any, key: Key) -> Any:
         if problem:
             raise ProblemFileError(f"{full} = {value!r} is not allowed; {problem}")
     return value
+
+
+def keys_table(top: dict[str, Key], sections: dict[str, dict[str, Key]], titles: dict[str, str],
+               heading: str = "###") -> str:
+    """Markdown tables of every key (type, default, meaning, allowed values) of a problem schema."""
+    def row(full: str, key: Key) -> str:
+        default = "required" if key.default is REQUIRED else ("–" if key.default is None else f"`{key.default!r}`")
+        extra = []
+        if key.low is not None and key.high is not None:
+            extra.append(f"{key.low} to {key.high}")
+        elif key.low is not None:
+            extra.append(f">= {key.low}")
+        elif key.high is not None:
+            extra.append(f"<= {key.high}")
+        if key.positive:
+            extra.append("> 0")
+        if key.choices:
+            extra.append("one of " + ", ".join(key.choices))
+        allowed = f" ({'; '.join(extra)})" if extra else ""
+        return f"| `{full}` | {key.kind} | {default} | {key.doc}{allowed} |"
+
+    header = "| key | type | default | meaning |\n|---|---|---|---|"
+    lines = ["Top level:", "", header]
+    lines += [row(k, v) for k, v in top.items() if v.kind not in ("table", "list[table]")]
+    for section, keys in sections.items():
+        lines += ["", f"{heading} `{titles.get(section, f'[{section}]')}`", "", header]
+        lines += [row(f"{section}.{k}", v) for k, v in keys.items()]
+    return "\n".join(lines)
