@@ -189,3 +189,47 @@ def test_paper_single_building_findings(paper_week):
     assert summary["occupancy"]["accuracy"] > 0.9
     for name in ("lp_mpc", "quadratic_mpc", "occupancy_lp_mpc"):
         assert c[name]["total"]["mpc"]["non_optimal_steps"] == 0
+
+
+MPC_SMALL = SMALL.replace('''[[controller]]
+name = "slow_thermostat"
+type = "thermostat"
+step_s = 300
+''', '''[[controller]]
+name = "lp"
+type = "lp_mpc"
+horizon_h = 2
+''')
+
+
+def test_cli_export_npz_mps_and_compiled(tmp_path, capsys):
+    import highspy
+
+    from sccopt.codegen import load_compiled
+    from sccopt.ocp.export import read_npz
+
+    problem = tmp_path / "mpc.toml"
+    problem.write_text(MPC_SMALL)
+    assert main(["export", str(problem), "-o", str(tmp_path / "step.npz")]) == 0
+    assert main(["export", str(problem), "--format", "mps", "-o", str(tmp_path / "step.mps")]) == 0
+    step = read_npz(tmp_path / "step.npz")
+    assert step.is_lp and step.n_variables == 5 * (2 * 25 + 24)  # 5 buildings, 24 steps of 5 min
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    h.readModel(str(tmp_path / "step.mps"))
+    h.run()
+    from scipy.optimize import linprog
+
+    f = step.lp_form()
+    res = linprog(f["c"], A_ub=f["A_in"], b_ub=f["b_in"], A_eq=f["A_eq"], b_eq=f["b_eq"],
+                  bounds=list(zip(f["lb"], f["ub"], strict=True)), method="highs")
+    assert h.getInfo().objective_function_value == pytest.approx(res.fun + f["offset"], rel=1e-8)
+    assert main(["export", str(problem), "--compiled", "--backend", "highs", "-o", str(tmp_path / "solver")]) == 0
+    compiled = load_compiled(tmp_path / "solver").solve()
+    assert compiled.feasible and compiled.objective == pytest.approx(res.fun + f["offset"], rel=1e-6)
+    assert main(["export", str(tmp_path / "nope.toml"), "-o", str(tmp_path / "x.npz")]) == 2
+    assert main(["export", str(problem), "-o", str(tmp_path / "no" / "x.npz")]) == 2
+    thermostat_only = tmp_path / "t.toml"
+    thermostat_only.write_text(SMALL)
+    assert main(["export", str(thermostat_only), "-o", str(tmp_path / "t.npz")]) == 2
+    assert "no MPC controller" in capsys.readouterr().err
