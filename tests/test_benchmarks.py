@@ -29,3 +29,9 @@ def test_cluster_day_smoke(capsys):
     _load("cluster_day").main(["--buildings", "3", "--horizon-h", "1", "--hours", "0.5"])
     out = capsys.readouterr().out
     assert "per simulated day" in out and "ratio wall / bare backend" in out
+
+
+def test_joint_window_smoke(capsys):
+    _load("joint_window").main(["--buildings", "3", "6", "--slow-steps", "1"])
+    out = capsys.readouterr().out
+    assert "bare clarabel" in out and "growth exponent" in out
