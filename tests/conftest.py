@@ -25,3 +25,19 @@ def san_antonio_epw() -> Path:
     if not SAN_ANTONIO_EPW.exists():
         pytest.skip(f"shared weather file not found at {SAN_ANTONIO_EPW} (a fresh clone has no ../shared)")
     return SAN_ANTONIO_EPW
+
+
+@pytest.fixture
+def load_benchmark():
+    """Import a script of benchmarks/ by name (they are scripts, not a package)."""
+    import importlib.util
+
+    directory = Path(__file__).resolve().parents[1] / "benchmarks"
+
+    def load_module(name: str):
+        spec = importlib.util.spec_from_file_location(name, directory / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+
+    return load_module

@@ -1,7 +1,5 @@
 """Smoke run of benchmarks/backend_resolve.py and a check of its stacked problem (no timing asserts)."""
 
-import importlib.util
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,27 +7,18 @@ import pytest
 from sccopt.backends import require_optimal, solve_problem
 from sccopt.buildings import generate_population
 
-BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 
-
-def _load(name):
-    spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_backend_resolve_smoke(capsys):
-    figures = _load("backend_resolve").main(["--smoke"])
+def test_backend_resolve_smoke(load_benchmark, capsys):
+    figures = load_benchmark("backend_resolve").main(["--smoke"])
     out = capsys.readouterr().out
     assert "persistent re-solve" in out and "ratio fresh / persistent" in out
     assert set(figures) == {"highs_lp", "osqp_qp"} and all(v["warm"] > 0 for v in figures.values())
 
 
 @pytest.mark.parametrize("gamma", [0.0, 5.0])
-def test_stacked_optimum_is_the_sum_of_the_single_building_optima(gamma):
+def test_stacked_optimum_is_the_sum_of_the_single_building_optima(load_benchmark, gamma):
     """The buildings are independent: the stacked problem separates into one problem per building."""
-    bench = _load("backend_resolve")
+    bench = load_benchmark("backend_resolve")
     cluster = generate_population({"small_office": 2, "medium_office": 1}, seed=3).cluster
     model = bench.discretise(cluster)
     n, start = 36, 150
@@ -46,13 +35,13 @@ def test_stacked_optimum_is_the_sum_of_the_single_building_optima(gamma):
     assert stacked.objective == pytest.approx(sum(parts), rel=1e-6)
 
 
-def test_vectorised_builder_matches_the_loop_builder_of_the_backend_tests(office):
+def test_vectorised_builder_matches_the_loop_builder_of_the_backend_tests(load_benchmark, office):
     """One building: the benchmark's vectorised stacking and the tests' explicit loop give one optimum."""
     from test_backends import mpc_problem
 
     from sccopt.buildings import BuildingCluster
 
-    bench = _load("backend_resolve")
+    bench = load_benchmark("backend_resolve")
     cluster = BuildingCluster.from_parameters([office])
     x0 = np.array([[24.0, 23.5]])
     for gamma in (0.0, 5.0):

@@ -1,37 +1,28 @@
 """Smoke runs of the benchmark scripts, so that they cannot rot (no timing asserts)."""
 
-import importlib.util
-from pathlib import Path
-
-BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
-def _load(name):
-    spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
-
-def test_simulate_population_smoke(capsys):
-    _load("simulate_population").main(["--buildings", "20", "--days", "0.1", "--repeat", "1"])
+def test_simulate_population_smoke(load_benchmark, capsys):
+    load_benchmark("simulate_population").main(["--buildings", "20", "--days", "0.1", "--repeat", "1"])
     out = capsys.readouterr().out
     assert "ns per building-step" in out and "ratio closed loop / bare loop" in out
 
 
-def test_build_and_resolve_smoke(capsys):
-    _load("build_and_resolve").main(["--buildings", "4", "--horizon-h", "2", "--resolves", "2", "--opti-solves", "1"])
+def test_build_and_resolve_smoke(load_benchmark, capsys):
+    load_benchmark("build_and_resolve").main(["--buildings", "4", "--horizon-h", "2", "--resolves", "2",
+                                              "--opti-solves", "1"])
     out = capsys.readouterr().out
     assert "ratio sccopt / bare highspy" in out and "speed-up of sccopt re-solve over Opti" in out
 
 
-def test_cluster_day_smoke(capsys):
-    _load("cluster_day").main(["--buildings", "3", "--horizon-h", "1", "--hours", "0.5"])
+def test_cluster_day_smoke(load_benchmark, capsys):
+    load_benchmark("cluster_day").main(["--buildings", "3", "--horizon-h", "1", "--hours", "0.5"])
     out = capsys.readouterr().out
     assert "per simulated day" in out and "ratio wall / bare backend" in out
 
 
-def test_joint_window_smoke(capsys):
-    _load("joint_window").main(["--buildings", "3", "6", "--slow-steps", "1"])
+def test_joint_window_smoke(load_benchmark, capsys):
+    load_benchmark("joint_window").main(["--buildings", "3", "6", "--slow-steps", "1"])
     out = capsys.readouterr().out
     assert "bare clarabel" in out and "growth exponent" in out
