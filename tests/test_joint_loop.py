@@ -66,3 +66,20 @@ def test_an_unannounced_load_step_is_corrected_at_the_next_window(setting):
     assert deviation[(t > 600) & (t < 1600)].max() < 0.01
     assert deviation[(t > 1600) & (t < 1800)].max() > 0.05  # not foreseen: P_m fixed until 1800 s
     assert deviation[t > 1900].max() < 0.05  # re-dispatched by the next window's QP
+
+
+def test_two_levels_the_joint_qp_tracks_the_building_plan(setting):
+    from sccopt.control.mpc import BuildingMPC
+
+    planner = BuildingMPC("plan", horizon=6 * 3600.0)
+    run = _run_with(setting, 6, planner)
+    assert np.all(run.status == "optimal")
+    assert len(planner.diagnostics["status"]) == 6  # re-planned every window
+    assert np.abs(run.bus_frequency_hz - 60.0)[run.grid_time > 600].max() < 0.05
+
+
+def _run_with(setting, windows, planner):
+    scenario, setup, grid_model = setting
+    plant = BuildingPlant(scenario.cluster, setup.disturbances, scenario.plant_step)
+    return simulate_joint(scenario.cluster, grid_model, plant, setup.forecaster(scenario.plant_step),
+                          setup.initial_state, windows, planner=planner)

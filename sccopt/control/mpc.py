@@ -120,6 +120,7 @@ class BuildingMPC(Controller):
         for block, part in zip(self._blocks, parts, strict=True):
             block.submit(part, measurement.time)
         results = [block.result() for block in self._blocks]
+        self.last_plan = np.vstack([r["plan"] for r in results])  # (n, N) cooling plan, W thermal
         statuses = [r["status"] for r in results]
         self.record(status=next((s for s in statuses if s != "optimal"), "optimal"),
                     iterations=sum(r["iterations"] for r in results),

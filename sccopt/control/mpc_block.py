@@ -58,7 +58,8 @@ class MPCBlock:
                 raise SolveError(f"controller {self.name!r} at t = {time:.0f} s: the step ended "
                                  f"{first.status.value} and the soft-bound fallback ended {solution.status.value} "
                                  f"({solution.backend_status!r})", solution.result)
-        return {"cooling": solution.value(problem.cooling)[:, 0], "status": solution.status.value,
+        plan = solution.value(problem.cooling)
+        return {"cooling": plan[:, 0], "plan": plan, "status": solution.status.value,
                 "iterations": solution.iterations, "backend_time": solution.timings["backend"],
                 "objective": solution.objective, "fallback": fallback}
 

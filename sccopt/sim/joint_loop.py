@@ -2,8 +2,9 @@
 the generators' mechanical power for the next 5 min; the buildings advance by exact ZOH at the
 plant step, the grid's swing DAE by Gear/BDF at the fast step with the true loads.
 
-First version (issue 6 is open): one joint QP per window, no long-horizon building plan, no
-unannounced disturbances other than load steps, no comparison run.
+First version (issue 6 is open): one joint QP per window, optionally tracking the plan of a
+long-horizon building MPC (two levels), load steps as the only unannounced disturbances, no
+governors in the plant, no comparison run.
 """
 
 from __future__ import annotations
@@ -49,8 +50,12 @@ class JointRun:
 def simulate_joint(cluster: BuildingCluster, grid_model: GridModel, plant: BuildingPlant, forecaster: Forecaster,
                    initial_state: np.ndarray, n_windows: int, *, window_slow_steps: int = 1, slow_step: float = 300.0,
                    fast_step: float = 10.0, weights: JointWeights | None = None, backend: str = "clarabel",
-                   load_steps: tuple[LoadStep, ...] = (), bdf_order: int = 2) -> JointRun:
-    """Run the joint MPC for ``n_windows`` slow steps (see the module docstring)."""
+                   load_steps: tuple[LoadStep, ...] = (), bdf_order: int = 2, planner=None) -> JointRun:
+    """Run the joint MPC for ``n_windows`` slow steps (see the module docstring).
+
+    ``planner``: an optional building MPC (e.g. the LP-MPC with a 12-h horizon, the two-level
+    scheme's upper level) re-solved every window; the joint QP tracks its cooling plan.
+    """
     grid = MultiRateGrid.from_steps(slow_step, fast_step, window_slow_steps)
     ratio = slow_step / plant.step
     if abs(ratio - round(ratio)) > 1e-9 or abs(plant.step / fast_step - round(plant.step / fast_step)) > 1e-9:
@@ -68,6 +73,10 @@ def simulate_joint(cluster: BuildingCluster, grid_model: GridModel, plant: Build
     bdf = get_discretisation("bdf", order=bdf_order)
     F_window = grid.fast_per_slow  # fast steps applied per window (the first slow step)
     state = np.array(initial_state, dtype=float)
+    if planner is not None:
+        from sccopt.control.base import ControlContext
+
+        planner.reset(ControlContext(cluster, plant.step, forecaster))
     zones, coolings, grid_states, powers, statuses, times = [], [], [x_grid], [], [], []
     n_f = grid.fast.n
 
@@ -97,7 +106,7 @@ def simulate_joint(cluster: BuildingCluster, grid_model: GridModel, plant: Build
             "lower": np.broadcast_to(late.lower, (n, window_slow_steps)),
             "upper": np.broadcast_to(late.upper, (n, window_slow_steps)),
             "setpoint": np.broadcast_to(late.setpoint, (n, window_slow_steps)),
-            "plan": np.zeros((n, window_slow_steps)),
+            "plan": _plan(planner, t0, state, n, window_slow_steps),
             "grid_initial": x_grid, "fixed_load": fixed_load(t0, n_f + 1, known_at=t0), "misc_load": misc_fast,
             "previous_power": power_prev,
         }
@@ -128,6 +137,19 @@ def simulate_joint(cluster: BuildingCluster, grid_model: GridModel, plant: Build
     return JointRun(np.arange(len(zones)) * plant.step, np.array(zones), np.array(coolings),
                     np.arange(grid_states.shape[0]) * fast_step, grid_states, np.array(powers),
                     grid_model.frequency_hz(omega), np.array(times), np.array(statuses))
+
+
+def _plan(planner, t0: float, state: np.ndarray, n: int, steps: int) -> np.ndarray:
+    """The planner's cooling plan for the window's slow steps (zeros without a planner), W."""
+    if planner is None:
+        return np.zeros((n, steps))
+    from sccopt.control.base import Measurement
+
+    planner.compute(Measurement(t0, state[:, 1].copy(), state[:, 0].copy()))
+    plan = planner.last_plan
+    if plan.shape[1] < steps:
+        plan = np.hstack([plan, np.repeat(plan[:, -1:], steps - plan.shape[1], axis=1)])
+    return plan[:, :steps]
 
 
 def plant_misc(plant: BuildingPlant, forecaster: Forecaster, k0: int, n: int) -> np.ndarray:
