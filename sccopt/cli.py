@@ -61,8 +61,8 @@ def _export(args) -> int:
 
     spec = sccopt.load_problem(args.problem)
     if not args.compiled:
+        from sccopt.atomic import check_output_path
         from sccopt.ocp.export import write_problem
-        from sccopt.results import check_output_path
 
         check_output_path(args.output)
     problem, controller = first_step_problem(sccopt.build_scenario(spec, args.weather), args.controller)
@@ -102,9 +102,9 @@ def _is_grid_results(path: str) -> bool:
 
 
 def _run_grid(args) -> int:
+    from sccopt.atomic import check_output_path
     from sccopt.grid.problem import load_grid_problem
     from sccopt.grid.run import format_grid_summary, grid_summary, run_grid_problem, write_grid_results
-    from sccopt.results import check_output_path
 
     if args.weather:
         from sccopt.errors import SccoptInputError
@@ -122,7 +122,7 @@ def _run_grid(args) -> int:
 
 def _run(args) -> int:
     import sccopt
-    from sccopt.results import check_output_path
+    from sccopt.atomic import check_output_path
 
     if _is_grid_problem(args.problem):
         return _run_grid(args)

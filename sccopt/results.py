@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -12,6 +10,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from sccopt.atomic import open_hdf5, plain_attributes, write_atomically
 from sccopt.buildings import BuildingCluster
 from sccopt.control.comfort import ComfortBounds
 from sccopt.disturbances.spec import Disturbances
@@ -73,40 +72,17 @@ class Results:
         return float(self.attributes["plant_step_s"])
 
 
-def check_output_path(path: str | Path) -> Path:
-    """Return ``path`` as a Path if its directory exists, else raise naming it."""
-    path = Path(path)
-    if not path.parent.resolve().is_dir():
-        raise SccoptInputError(
-            f"output = {str(path)!r}: directory {str(path.parent)!r} does not exist; "
-            "create it or choose an existing directory"
-        )
-    return path
-
-
 def write_results(path: str | Path, results: Results) -> Path:
     """Write ``results`` to ``path``: to a temporary file first, renamed when complete.
 
     An interrupted or failed write leaves no file under ``path`` (and removes its temporary).
     """
-    path = check_output_path(path)
-    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(descriptor)
-    try:
+
+    def write(temporary: Path) -> None:
         with h5py.File(temporary, "w") as f:
             _write(f, results)
-        os.chmod(temporary, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
 
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+    return write_atomically(path, write)
 
 
 def _write(f: h5py.File, r: Results) -> None:
@@ -159,19 +135,12 @@ def _dataset(group: h5py.Group, name: str, data, units: str, description: str | 
 
 def load_results(path: str | Path) -> Results:
     """Read a results file written by :func:`write_results`."""
-    path = Path(path)
-    if not path.is_file():
-        raise SccoptInputError(f"results file {str(path)!r} does not exist")
-    try:
-        f = h5py.File(path, "r")
-    except OSError as exc:
-        raise SccoptInputError(f"results file {str(path)!r} is not a readable HDF5 file ({exc})") from None
-    with f:
+    with open_hdf5(path) as f:
         if f.attrs.get("schema") != SCHEMA:
             raise SccoptInputError(
                 f"results file {str(path)!r} has schema {f.attrs.get('schema')!r}; {SCHEMA!r} is required"
             )
-        attributes = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in f.attrs.items()}
+        attributes = plain_attributes(f.attrs)
         time = f["time"][()]
         c = f["comfort"]
         comfort = ComfortBounds(c["setpoint"][()], c["lower"][()], c["upper"][()], c["occupied"][()].astype(bool))

@@ -14,8 +14,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -23,6 +21,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from sccopt.atomic import open_hdf5, plain_attributes, write_atomically
 from sccopt.errors import SccoptInputError
 from sccopt.grid import metrics, plots
 from sccopt.grid.problem import GridProblem, load_grid_problem, parse_grid_problem
@@ -145,12 +144,8 @@ def _dataset(group: h5py.Group, name: str, data: np.ndarray, units: str) -> None
 
 def write_grid_results(path: str | Path, results: GridResults) -> Path:
     """Write ``results`` to an HDF5 file atomically (temporary file, renamed when complete)."""
-    path = Path(path)
-    if not path.parent.resolve().is_dir():
-        raise SccoptInputError(f"output = {str(path)!r}: directory {str(path.parent)!r} does not exist")
-    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(descriptor)
-    try:
+
+    def write(temporary: Path) -> None:
         with h5py.File(temporary, "w") as f:
             for key, value in results.attributes.items():
                 f.attrs[key] = value
@@ -158,14 +153,8 @@ def write_grid_results(path: str | Path, results: GridResults) -> Path:
             f.attrs["schema"] = SCHEMA
             f.attrs["created_utc"] = datetime.now(UTC).isoformat(timespec="seconds")
             write_grid_group(f.create_group("grid"), results)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(temporary, 0o666 & ~mask)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
+
+    return write_atomically(path, write)
 
 
 def read_grid_group(group: h5py.Group, attributes: dict | None = None) -> GridResults:
@@ -181,18 +170,10 @@ def read_grid_group(group: h5py.Group, attributes: dict | None = None) -> GridRe
 
 def load_grid_results(path: str | Path) -> GridResults:
     """Read a file written by :func:`write_grid_results`."""
-    path = Path(path)
-    if not path.is_file():
-        raise SccoptInputError(f"results file {str(path)!r} does not exist")
-    try:
-        f = h5py.File(path, "r")
-    except OSError as error:
-        raise SccoptInputError(f"results file {str(path)!r} is not a readable HDF5 file ({error})") from None
-    with f:
+    with open_hdf5(path) as f:
         if f.attrs.get("kind") != "grid" or "grid" not in f:
             raise SccoptInputError(f"results file {str(path)!r} has kind {f.attrs.get('kind')!r}; 'grid' is required")
-        attributes = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in f.attrs.items()}
-        return read_grid_group(f["grid"], attributes)
+        return read_grid_group(f["grid"], plain_attributes(f.attrs))
 
 
 # --- summary and figures ----------------------------------------------------------------------------

@@ -6,13 +6,12 @@ are written to a temporary name beside the target and renamed when complete.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
 
+from sccopt.atomic import write_atomically
 from sccopt.errors import SccoptInputError
 from sccopt.ocp.canonical import SparseProblem
 
@@ -26,18 +25,9 @@ def write_problem(problem: SparseProblem, path: str | Path, fmt: str | None = No
     fmt = fmt or path.suffix.lstrip(".").lower()
     if fmt not in FORMATS:
         raise SccoptInputError(f"export format = {fmt!r} is not known; allowed: {', '.join(FORMATS)}")
-    if not path.parent.resolve().is_dir():
-        raise SccoptInputError(f"output = {str(path)!r}: directory {str(path.parent)!r} does not exist")
     writer = _write_npz if fmt == "npz" else _write_mps
-    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=f".{fmt}")
-    os.close(descriptor)
-    try:
-        writer(problem, Path(temporary))
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
+    # the temporary keeps the format's suffix: HiGHS picks the file format from it
+    return write_atomically(path, lambda temporary: writer(problem, temporary), suffix=f".{fmt}")
 
 
 def _write_npz(problem: SparseProblem, path: Path) -> None:

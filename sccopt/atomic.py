@@ -1,0 +1,67 @@
+"""Files written whole or not at all, and HDF5 files opened with clear errors.
+
+Every writer of the package (results, grid results, exported problems) writes to a temporary
+file beside the target and renames it when complete, so an interrupted write never leaves a
+partial file under the final name.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+from sccopt.errors import SccoptInputError
+
+
+def check_output_path(path: str | Path) -> Path:
+    """Return ``path`` as a Path if its directory exists, else raise naming it."""
+    path = Path(path)
+    if not path.parent.resolve().is_dir():
+        raise SccoptInputError(
+            f"output = {str(path)!r}: directory {str(path.parent)!r} does not exist; "
+            "create it or choose an existing directory"
+        )
+    return path
+
+
+def write_atomically(path: str | Path, write: Callable[[Path], None], suffix: str = ".tmp") -> Path:
+    """Call ``write(temporary)`` on a temporary file beside ``path``, then rename it to ``path``.
+
+    On any failure the temporary file is removed and an existing file at ``path`` is kept. The
+    file gets the usual mode (0666 less the umask; ``mkstemp`` alone would leave 0600).
+    """
+    path = check_output_path(path)
+    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
+    os.close(descriptor)
+    try:
+        write(Path(temporary))
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(temporary, 0o666 & ~mask)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def open_hdf5(path: str | Path):
+    """Open an HDF5 file for reading; a missing or unreadable file is a clear error."""
+    import h5py
+
+    path = Path(path)
+    if not path.is_file():
+        raise SccoptInputError(f"results file {str(path)!r} does not exist")
+    try:
+        return h5py.File(path, "r")
+    except OSError as exc:
+        raise SccoptInputError(f"results file {str(path)!r} is not a readable HDF5 file ({exc})") from None
+
+
+def plain_attributes(attrs) -> dict:
+    """HDF5 attributes as a dict of plain Python values."""
+    import numpy as np
+
+    return {k: (v.item() if isinstance(v, np.generic) else v) for k, v in attrs.items()}
