@@ -109,6 +109,8 @@ def test_multirate_hold_is_exact_and_coupling_is_sampled_on_the_fast_grid():
     for k in range(grid.fast.n):
         assert x[k + 1] == pytest.approx((x[k] + 10.0 / 60.0 * u_fast[k]) / (1 + 10.0 / 60.0), abs=1e-7)
     assert grid.slow_points_on_fast().tolist() == [0, 30, 60, 90, 120]
+    at_slow = np.asarray(ca.Function("s", [ocp.transcribe().y], [grid.sample_slow_points(fast_x)])(solution.y)).ravel()
+    np.testing.assert_array_equal(at_slow, x[::30])
     with pytest.raises(SccoptInputError, match="does not divide"):
         MultiRateGrid.from_steps(300.0, 7.0, 4)
 

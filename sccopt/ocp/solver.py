@@ -85,10 +85,6 @@ class OCPSolver:
         self._ready = False
         self.solves = 0
 
-    def scaled_problem(self, p: np.ndarray) -> SparseProblem:
-        """The scaled problem the backend sees at parameter vector ``p``."""
-        return self.transcription.sparse_problem(p, scaled=True)
-
     def solve(self, values: dict | None = None, *, require_optimal: bool = False) -> OCPSolution:
         """Solve with parameter ``values`` (``{symbol or name: value}``; defaults for the rest).
 

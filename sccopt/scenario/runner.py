@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from datetime import datetime, timedelta
 from pathlib import Path
 
@@ -136,7 +136,8 @@ class RunSetup:
         are the predicted ones
     initial_state : (n, 2) °C, [T_wall, T_zone] after the thermostat warm-up
     noise : forecast errors, or None for perfect forecasts
-    occupancy : the agent-based occupancy (None with the schedule model)
+    occupancy : the agent-based occupancy over warm-up, period and tail (None with the schedule model)
+    main : the simulated period's slice of the occupancy series
     """
 
     disturbances: Disturbances
@@ -146,6 +147,7 @@ class RunSetup:
     initial_state: np.ndarray
     noise: ForecastNoise | None
     occupancy: AgentOccupancy | None = None
+    main: slice = field(default_factory=lambda: slice(None))
 
     def forecaster(self, plant_step: float) -> Forecaster:
         """A fresh forecaster over the simulated period and its tail."""
@@ -187,7 +189,7 @@ def prepare_run(scenario: Scenario, progress: bool | None = None) -> RunSetup:
         noise = ForecastNoise(f["ambient_std_c"], f["gain_relative_std"], f["seed"])
     return RunSetup(_window(every, main, n_warm * step), _comfort_window(comfort_all, main),
                     _window(expected, ahead, n_warm * step), _comfort_window(comfort_all, ahead), state, noise,
-                    agents)
+                    agents, main)
 
 
 def first_step_problem(scenario: Scenario, controller_name: str | None = None) -> tuple[SparseProblem, Controller]:
@@ -247,13 +249,11 @@ def run_scenario(scenario: Scenario, progress: bool | None = None) -> Results:
     }
     predicted = None
     if setup.occupancy is not None:
-        n_warm = int(round(spec.period["warmup_days"] * 86400.0 / step))
-        main = slice(n_warm, n_warm + scenario.n_steps)
-        quality = setup.occupancy.evaluation(main)
+        quality = setup.occupancy.evaluation(setup.main)
         attributes.update({f"occupancy_{k}": float(quality[k])
                            for k in ("accuracy", "false_absent_rate", "false_present_rate")})
         attributes["occupancy_threshold"] = setup.occupancy.threshold
-        predicted = setup.occupancy.predicted[main]
+        predicted = setup.occupancy.predicted[setup.main]
     return Results(attributes, setup.disturbances.time, setup.comfort, setup.disturbances, cluster, runs,
                    predicted_occupancy=predicted)
 
