@@ -233,3 +233,16 @@ def test_cli_export_npz_mps_and_compiled(tmp_path, capsys):
     thermostat_only.write_text(SMALL)
     assert main(["export", str(thermostat_only), "-o", str(tmp_path / "t.npz")]) == 2
     assert "no MPC controller" in capsys.readouterr().err
+
+
+def test_cli_runs_reports_and_plots_a_grid_only_problem(tmp_path, capsys):
+    out = tmp_path / "grid.h5"
+    assert main(["run", str(ROOT / "problems" / "case9_load_step.toml"), "-o", str(out), "--quiet"]) == 0
+    assert main(["report", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["network"] == "case9" and summary["load_steps"][0]["step_mw"] == 10.0
+    figures = tmp_path / "fig"
+    figures.mkdir()
+    assert main(["plot", str(out), "-o", str(figures)]) == 0
+    assert len(list(figures.glob("*.png"))) == 3
+    assert main(["run", str(ROOT / "problems" / "case9_load_step.toml"), "--weather", "x.epw"]) == 2
