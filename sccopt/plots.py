@@ -162,4 +162,11 @@ def plot_all(results: Results, directory: str | Path) -> list[Path]:
         paths.append(plot_day_comparison(results, directory / "day_comparison.png"))
     if results.predicted_occupancy is not None:
         paths.append(plot_occupancy(results, directory / "occupancy.png"))
+    if results.grid_runs:
+        from sccopt.plots_grid import plot_frequency_comparison, plot_grid_run
+
+        for name, grid in results.grid_runs.items():
+            paths += plot_grid_run(name, grid, directory)
+        paths.append(plot_frequency_comparison(results.grid_runs, directory / "grid_frequency_comparison.png",
+                                               float(results.attributes.get("grid_band_hz", 0.05))))
     return paths

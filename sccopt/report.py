@@ -53,6 +53,12 @@ def summarize(results: Results) -> dict:
             whole["mpc"] = diagnostics
         out["controllers"][name] = {"days": rows, "total": whole}
     out["tables"] = _paper_tables(out)
+    if results.grid_runs:
+        from sccopt.report_grid import grid_run_summary
+
+        band = float(results.attributes.get("grid_band_hz", 0.05))
+        settle = 60.0 * float(results.attributes.get("grid_settle_min", 10.0))
+        out["grid"] = {name: grid_run_summary(g, band, settle) for name, g in results.grid_runs.items()}
     for key in ("occupancy_accuracy", "occupancy_false_absent_rate", "occupancy_false_present_rate"):
         if key in results.attributes:
             out.setdefault("occupancy", {})[key.removeprefix("occupancy_")] = float(results.attributes[key])
@@ -174,6 +180,10 @@ def format_summary(summary: dict) -> str:
             lines.append(f"{name}: {mpc['steps']} MPC steps, {mpc['non_optimal_steps']} not optimal, "
                          f"{mpc['fallback_steps']} soft-bound fallbacks, {mpc['mean_iterations']:.0f} iterations "
                          f"and {1e3 * mpc['mean_solve_time_s']:.1f} ms per step (max {mpc['max_solve_time_s']:.2f} s)")
+    if "grid" in summary:
+        from sccopt.report_grid import format_grid_runs
+
+        lines += format_grid_runs(summary["grid"])
     if any(not r["complete"] for d in summary["controllers"].values() for r in d["days"]):
         lines.append("\n* partial day")
     return "\n".join(lines)

@@ -15,6 +15,7 @@ from sccopt.buildings import BuildingCluster
 from sccopt.control.comfort import ComfortBounds
 from sccopt.disturbances.spec import Disturbances
 from sccopt.errors import SccoptInputError
+from sccopt.grid.run import GridResults, read_grid_group, write_grid_group
 from sccopt.sim.closed_loop import ControllerRun
 
 SCHEMA = "sccopt-results/1"
@@ -51,6 +52,8 @@ class Results:
     runs : controller name → its :class:`~sccopt.sim.closed_loop.ControllerRun`
     predicted_occupancy : (T, n) the controllers' predicted share present, when occupancy was
         predicted (agent model); ``None`` otherwise
+    grid_runs : controller name → its grid trajectories (community problems; empty otherwise)
+    building_bus : (n,) the bus of every building (community problems), else ``None``
     """
 
     attributes: dict
@@ -60,6 +63,8 @@ class Results:
     cluster: BuildingCluster
     runs: dict[str, ControllerRun] = field(default_factory=dict)
     predicted_occupancy: np.ndarray | None = None
+    grid_runs: dict[str, GridResults] = field(default_factory=dict)
+    building_bus: np.ndarray | None = None
 
     @property
     def start(self) -> datetime:
@@ -106,6 +111,8 @@ def _write(f: h5py.File, r: Results) -> None:
     for name, unit in _BUILDING_UNITS.items():
         _dataset(buildings, name, getattr(r.cluster, name), unit)
     buildings.create_dataset("names", data=np.array(r.cluster.names, dtype=object), dtype=h5py.string_dtype())
+    if r.building_bus is not None:
+        _dataset(buildings, "bus", r.building_bus, "1", description="grid bus of every building")
     buildings.create_dataset("archetypes", data=np.array(r.cluster.archetypes, dtype=object),
                              dtype=h5py.string_dtype())
     controllers = f.create_group("controllers")
@@ -122,6 +129,8 @@ def _write(f: h5py.File, r: Results) -> None:
                 diag.create_dataset(key, data=values.astype(object), dtype=h5py.string_dtype())
             else:
                 diag.create_dataset(key, data=values)
+        if name in r.grid_runs:
+            write_grid_group(g.create_group("grid"), r.grid_runs[name])
 
 
 def _dataset(group: h5py.Group, name: str, data, units: str, description: str | None = None) -> None:
@@ -153,7 +162,8 @@ def load_results(path: str | Path) -> Results:
             names=tuple(s.decode() if isinstance(s, bytes) else s for s in b["names"][()]),
             archetypes=tuple(s.decode() if isinstance(s, bytes) else s for s in b["archetypes"][()]),
         )
-        runs = {}
+        building_bus = b["bus"][()] if "bus" in b else None
+        runs, grid_runs = {}, {}
         order = json.loads(attributes.get("controllers", "[]")) or list(f["controllers"])
         for name in order:
             g = f["controllers"][name]
@@ -166,4 +176,6 @@ def load_results(path: str | Path) -> Results:
                              for k, v in g["diagnostics"].items()},
                 **{k: g[k][()] for k in _RUN_UNITS},
             )
-    return Results(attributes, time, comfort, disturbances, cluster, runs, predicted)
+            if "grid" in g:
+                grid_runs[name] = read_grid_group(g["grid"])
+    return Results(attributes, time, comfort, disturbances, cluster, runs, predicted, grid_runs, building_bus)

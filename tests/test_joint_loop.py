@@ -1,15 +1,20 @@
-"""First closed loop of buildings and grid under the joint MPC (issue 6, first version)."""
+"""Closed loop of buildings and grid under the joint MPC; the grid plant and the droop-only response."""
 
 import numpy as np
 import pytest
 
 import sccopt
-from sccopt.grid import case9, swing_model
+from sccopt.control.joint_mpc import JointMPC
+from sccopt.control.mpc import BuildingMPC
+from sccopt.errors import SccoptInputError
+from sccopt.grid import case9
 from sccopt.grid.simulate import LoadStep
 from sccopt.scenario import parse_problem
 from sccopt.scenario.runner import prepare_run
 from sccopt.sim import BuildingPlant
-from sccopt.sim.joint_loop import simulate_joint
+from sccopt.sim.closed_loop import ControllerRun
+from sccopt.sim.grid_plant import GridPlant, community_grid_model
+from sccopt.sim.joint_loop import simulate_droop_response, simulate_joint
 
 PROBLEM = """
 name = "joint"
@@ -29,57 +34,106 @@ name = "t"
 type = "thermostat"
 """
 
+OMEGA_S = 2 * np.pi * 60
+SUM_D = 9.6 + 2.5 + 1.0               # generator damping, pu per pu
+SUM_FD = 0.015 / 0.01 * (0.9 + 1.0 + 1.25)  # frequency-sensitive share of the case's loads
+SUM_INV_R = 3 / 0.05                  # three 5 % droops
+
 
 @pytest.fixture(scope="module")
 def setting():
     scenario = sccopt.build_scenario(parse_problem(PROBLEM))
     setup = prepare_run(scenario, progress=False)
-    return scenario, setup, swing_model(case9(), building_bus=[5, 5, 7, 7, 9, 9])
+    return scenario, setup, community_grid_model(case9(), [5, 5, 7, 7, 9, 9])
 
 
-def _run(setting, windows, steps=()):
+def _run(setting, windows, steps=(), planner=None, **options):
     scenario, setup, grid_model = setting
     plant = BuildingPlant(scenario.cluster, setup.disturbances, scenario.plant_step)
-    return simulate_joint(scenario.cluster, grid_model, plant, setup.forecaster(scenario.plant_step),
-                          setup.initial_state, windows, load_steps=steps)
+    controller = JointMPC("joint", planner=planner, **options)
+    run, grid = simulate_joint(plant, GridPlant(grid_model), setup.forecaster(scenario.plant_step), controller,
+                               setup.initial_state, windows * 5, load_steps=steps)
+    return run, grid, controller
+
+
+def _deviation_hz(grid):
+    return np.abs(grid.bus_omega) / (2 * np.pi)
 
 
 def test_frequencies_stay_within_the_band_and_buildings_within_comfort(setting):
-    run = _run(setting, 12)  # one hour: 06:30-07:30, through the 07:00 schedule change
-    assert np.all(run.status == "optimal")
-    deviation = np.abs(run.bus_frequency_hz - 60.0)
-    assert deviation[run.grid_time > 600].max() < 0.05
+    run, grid, _ = _run(setting, 12)  # one hour: 06:30-07:30, through the 07:00 schedule change
+    assert np.all(run.diagnostics["status"] == "optimal")
+    assert _deviation_hz(grid)[grid.time > 600].max() < 0.05
     scenario, setup, _ = setting
     k = np.arange(run.zone_temperature.shape[0])
-    c = setup.comfort
-    above = run.zone_temperature - c.upper[k][:, None]
-    assert above[run.building_time >= 45 * 60].max() < 0.05  # in the day band after the pull-down
+    above = run.zone_temperature - setup.comfort.upper[k][:, None]
+    assert above[run.time >= 45 * 60].max() < 0.05  # in the day band after the pull-down
     # cooling is constant over each 5-min step (held), and within capacity
-    assert np.all(run.cooling_power.reshape(12, 5, -1) == run.cooling_power.reshape(12, 5, -1)[:, :1])
+    held = run.cooling_power.reshape(12, 5, -1)
+    assert np.all(held == held[:, :1])
     assert np.all(run.cooling_power <= scenario.cluster.cooling_capacity + 1e-6)
+    # electric power is the cooling over the COP; the grid trajectory covers the run at 10 s
+    assert np.allclose(run.electric_power * scenario.cluster.cop, run.cooling_power)
+    assert grid.time[-1] == pytest.approx(3600.0) and np.allclose(np.diff(grid.time), 10.0)
 
 
 def test_an_unannounced_load_step_is_corrected_at_the_next_window(setting):
-    run = _run(setting, 8, steps=(LoadStep(bus=5, step_mw=10.0, time_s=1600.0),))
-    deviation = np.abs(run.bus_frequency_hz - 60.0).max(axis=1)
-    t = run.grid_time
+    _, grid, _ = _run(setting, 8, steps=(LoadStep(bus=5, step_mw=10.0, time_s=1600.0),))
+    deviation = _deviation_hz(grid).max(axis=1)
+    t = grid.time
     assert deviation[(t > 600) & (t < 1600)].max() < 0.01
-    assert deviation[(t > 1600) & (t < 1800)].max() > 0.05  # not foreseen: P_m fixed until 1800 s
-    assert deviation[t > 1900].max() < 0.05  # re-dispatched by the next window's QP
+    # not foreseen: the references stay until 1800 s, the governors' droop alone acts meanwhile;
+    # droop steady state would be 0.1 pu ω_s / (ΣD + ΣF_D + Σ1/R) / 2π = 0.077 Hz
+    assert 0.03 < deviation[(t > 1600) & (t <= 1800)].max() < 0.1
+    assert deviation[t > 1900].max() < 0.02  # re-dispatched by the next window's QP
 
 
 def test_two_levels_the_joint_qp_tracks_the_building_plan(setting):
-    from sccopt.control.mpc import BuildingMPC
-
     planner = BuildingMPC("plan", horizon=6 * 3600.0)
-    run = _run_with(setting, 6, planner)
-    assert np.all(run.status == "optimal")
+    run, grid, controller = _run(setting, 6, planner=planner)
+    assert np.all(run.diagnostics["status"] == "optimal")
     assert len(planner.diagnostics["status"]) == 6  # re-planned every window
-    assert np.abs(run.bus_frequency_hz - 60.0)[run.grid_time > 600].max() < 0.05
+    assert _deviation_hz(grid)[grid.time > 600].max() < 0.05
 
 
-def _run_with(setting, windows, planner):
+def test_droop_only_response_to_a_load_step_matches_the_closed_form(setting):
+    """Constant building load: the grid stays at its equilibrium until a step; then settles at
+    Δω = −ΔP ω_s / (ΣD + ΣF_D + Σ1/R)."""
     scenario, setup, grid_model = setting
     plant = BuildingPlant(scenario.cluster, setup.disturbances, scenario.plant_step)
-    return simulate_joint(scenario.cluster, grid_model, plant, setup.forecaster(scenario.plant_step),
-                          setup.initial_state, windows, planner=planner)
+    T, n = 120, scenario.cluster.n_buildings
+    misc = plant.disturbances.misc_electric_power[:T]
+    hvac = np.full((T, n), 50e3) + (misc[0] - misc)  # HVAC + misc constant: 50 kW + misc(0) per building
+    run = ControllerRun("const", np.arange(T) * 60.0, np.zeros((T, n)), np.zeros((T, n)), hvac * 3, hvac,
+                        np.zeros((n, 2)), 60.0, 0.0)
+    grid = simulate_droop_response(run, plant, GridPlant(grid_model),
+                                   load_steps=(LoadStep(bus=7, step_mw=10.0, time_s=3000.0),))
+    before = grid.time < 3000
+    assert np.abs(grid.bus_omega[before]).max() < 1e-9
+    expected = -0.1 * OMEGA_S / (SUM_D + SUM_FD + SUM_INV_R)
+    assert np.abs(grid.bus_omega[-1] / expected - 1).max() < 1e-3
+
+
+def test_grid_plant_is_at_rest_at_its_equilibrium_and_checks_shapes(setting):
+    _, _, grid_model = setting
+    plant = GridPlant(grid_model)
+    extra = np.zeros(9)
+    extra[4] = 0.2
+    x0, dispatch = plant.equilibrium(extra)
+    assert dispatch.sum() == pytest.approx(3.15 + 0.2)  # case9's 315 MW plus the extra 20 MW
+    plant.start(x0)
+    load = np.tile(grid_model.operating_point()[2][grid_model.fixed_load_disturbances][:, None], (1, 30))
+    load[4] += 0.2
+    X = plant.advance(np.repeat(dispatch[:, None], 30, axis=1), load)
+    assert np.abs(X - x0[:, None]).max() < 1e-9
+    with pytest.raises(SccoptInputError, match="reference"):
+        plant.advance(np.zeros((2, 3)), load[:, :3])
+
+
+def test_bad_joint_settings_are_refused():
+    with pytest.raises(SccoptInputError, match="does not divide the building step"):
+        JointMPC("j", fast_step=7.0)
+    with pytest.raises(SccoptInputError, match="window_steps"):
+        JointMPC("j", window_steps=0)
+    with pytest.raises(SccoptInputError, match="planner"):
+        JointMPC("j", planner=BuildingMPC("p", step=600.0, horizon=7200.0))

@@ -32,7 +32,7 @@ import numpy as np
 
 from sccopt.errors import SccoptInputError
 from sccopt.grid.network import Bus, Generator, Line, Network
-from sccopt.scenario.schema import Key, validate_table
+from sccopt.schema import Key, validate_table
 
 #: Defaults on the generator's own base (mBase): H s, D pu, x'_d pu, R pu, T s.
 MACHINE_DEFAULTS = {"inertia_s": 4.0, "damping_pu": 2.0, "transient_reactance_pu": 0.25,

@@ -17,7 +17,7 @@ from sccopt.grid.cases import BUILT_IN, built_in_case
 from sccopt.grid.matpower import read_matpower
 from sccopt.grid.network import Network
 from sccopt.grid.simulate import LoadStep
-from sccopt.scenario.schema import Key, keys_table, validate_table
+from sccopt.schema import Key, keys_table, validate_table
 
 METHODS = ("bdf", "implicit_euler", "trapezoid", "radau")
 
@@ -128,7 +128,7 @@ def parse_grid_problem(text: str, base_dir: Path | None = None) -> GridProblem:
                 if name != "disturbance"}
     steps = [validate_table(d, GRID_SECTIONS["disturbance"], f"disturbance[{i}]")
              for i, d in enumerate(top["disturbance"])]
-    network = _network(sections["grid"], sections["governor"], base_dir)
+    network = network_from_tables(sections["grid"], sections["governor"], base_dir)
     load_steps = []
     for i, step in enumerate(steps):
         if step["bus"] not in set(network.bus_numbers.tolist()):
@@ -144,25 +144,27 @@ def parse_grid_problem(text: str, base_dir: Path | None = None) -> GridProblem:
                        metrics=sections["metrics"])
 
 
-def _network(grid: dict, governor: dict, base_dir: Path) -> Network:
+def network_from_tables(grid: dict, governor: dict, base_dir: Path, where: str = "grid") -> Network:
+    """The network of a validated ``[grid]`` table with the governor overrides (``droop``,
+    ``time_constant``) applied; paths relative to ``base_dir``; errors name ``where.key``."""
     sensitivity = grid["frequency_sensitivity"]
     case = grid["case"]
     try:
         if case in BUILT_IN:
             if grid["dynamics"]:
-                raise ProblemFileError(f"grid.dynamics = {grid['dynamics']!r} is not allowed with a built-in case; "
+                raise ProblemFileError(f"{where}.dynamics = {grid['dynamics']!r} is not allowed with a built-in case; "
                                        "'' is required (the built-in case has its dynamic data)")
             network = built_in_case(case, sensitivity)
         elif case.endswith(".m"):
             dynamics = (base_dir / grid["dynamics"]) if grid["dynamics"] else None
             network = read_matpower(base_dir / case, dynamics, frequency_sensitivity=sensitivity)
         else:
-            raise ProblemFileError(f"grid.case = {case!r} is not known; allowed: {', '.join(BUILT_IN)} or the "
+            raise ProblemFileError(f"{where}.case = {case!r} is not known; allowed: {', '.join(BUILT_IN)} or the "
                                    "path of a MATPOWER .m file")
     except ProblemFileError:
         raise
     except SccoptInputError as error:
-        raise ProblemFileError(f"grid.case = {case!r}: {error}") from None
+        raise ProblemFileError(f"{where}.case = {case!r}: {error}") from None
     network = replace(network, frequency_hz=grid["frequency_hz"])
     if grid["base_mva"] is not None:
         network = network.rebased(grid["base_mva"])

@@ -7,7 +7,7 @@ documentation; problems/README.md documents the same keys (a test keeps the two 
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime
 from importlib import resources
 from pathlib import Path
@@ -15,11 +15,16 @@ from typing import Any
 
 from sccopt.control.comfort import WEEKDAY_NAMES
 from sccopt.errors import ProblemFileError
-from sccopt.scenario.schema import REQUIRED, Key, keys_table, validate_table
+from sccopt.grid.problem import GRID_SECTIONS
+from sccopt.schema import REQUIRED, Key, keys_table, validate_table
 
 DEFAULT_PROBLEM = "default.toml"
-CONTROLLER_TYPES = ("thermostat", "lp_mpc", "quadratic_mpc", "occupancy_lp_mpc")
+CONTROLLER_TYPES = ("thermostat", "lp_mpc", "quadratic_mpc", "occupancy_lp_mpc", "joint_mpc")
+BUILDING_MPC_TYPES = ("lp_mpc", "quadratic_mpc", "occupancy_lp_mpc")
 MPC_KEYS = ("horizon_h", "gamma", "backend", "backend_options", "fallback_weight", "lookahead_h", "workers")
+JOINT_KEYS = ("window_steps", "planner", "weights", "frequency_band_hz", "ramp_limit_mw_per_min")
+#: keys of a joint_mpc controller that belong to building MPCs only (its planner carries them)
+NOT_JOINT = ("horizon_h", "gamma", "fallback_weight", "lookahead_h", "workers")
 
 
 def _iso_datetime(value: str) -> str | None:
@@ -59,6 +64,9 @@ TOP = {
     "occupancy": Key("table", default={}, doc="[occupancy] table"),
     "controller": Key("list[table]", doc="[[controller]] tables, one per controller"),
     "report": Key("table", default={}, doc="[report] table"),
+    "grid": Key("table", default=None, doc="[grid] table: the network the buildings are connected to (a community "
+                                           "problem: every run is also simulated on the grid)"),
+    "disturbance": Key("list[table]", default=[], doc="[[disturbance]] tables: unannounced load steps on the grid"),
 }
 
 SECTIONS: dict[str, dict[str, Key]] = {
@@ -89,6 +97,8 @@ SECTIONS: dict[str, dict[str, Key]] = {
         "peak_hvac_electric_kw": Key("float", default=None, positive=True,
                                      doc="set the HVAC electric power at full capacity, kW "
                                          "(cooling capacity = this × COP)"),
+        "bus": Key("int", default=None, doc="grid bus the group is connected to (required with [grid]; a load bus "
+                                            "without generators)"),
     },
     "schedule": {
         "occupied_start": Key("str", default="07:00", check=_clock, doc="start of occupied hours, HH:MM"),
@@ -145,6 +155,18 @@ SECTIONS: dict[str, dict[str, Key]] = {
                        doc="MPC: processes the buildings are split over (their MPCs are independent; default 1)"),
         "lookahead_h": Key("float", default=None, positive=True, high=24,
                            doc="occupancy_lp_mpc: look-ahead of the four occupancy rules, h (default 1)"),
+        "window_steps": Key("int", default=None, low=1, high=288,
+                            doc="joint_mpc: building steps in the joint QP's window (default 1: one 5-min window)"),
+        "planner": Key("str", default=None,
+                       doc="joint_mpc: name of the building MPC controller of this file that plans the buildings "
+                           "(the upper level; its bounds and cooling plan enter the joint QP); default none"),
+        "weights": Key("table", default=None,
+                       doc="joint_mpc: cost weights (keys of JointWeights: generator_cost, comfort, frequency, "
+                           "angle_spread, ramp, plan, comfort_violation, frequency_violation; docs/joint.md)"),
+        "frequency_band_hz": Key("float", default=None, positive=True,
+                                 doc="joint_mpc: soft band of every bus frequency, Hz (default 0.05)"),
+        "ramp_limit_mw_per_min": Key("float", default=None, positive=True,
+                                     doc="joint_mpc: generator ramp limit, MW/min (default none)"),
         "fallback_weight": Key("float", default=None, positive=True,
                                doc="penalty of the soft comfort bounds used when a step is infeasible, "
                                    "kWh per K per step and building (default 1000)"),
@@ -152,6 +174,25 @@ SECTIONS: dict[str, dict[str, Key]] = {
     "report": {
         "baseline": Key("str", default=None, doc="controller the savings are measured against "
                                                  "(default: the first thermostat)"),
+    },
+    "grid": {
+        **{k: v for k, v in GRID_SECTIONS["grid"].items()},
+        "step_s": Key("float", default=10.0, positive=True, high=300,
+                      doc="grid step of the plant and of the joint MPC's fast grid, s (the paper: 10; divides "
+                          "simulation.plant_step_s)"),
+        "order": Key("int", default=2, low=1, high=6, doc="BDF (Gear) order of the grid plant and the joint MPC"),
+        "governors": Key("bool", default=True, doc="droop governors on the generators (primary control, in every run)"),
+        "droop": GRID_SECTIONS["governor"]["droop"],
+        "time_constant": GRID_SECTIONS["governor"]["time_constant"],
+        "band_hz": Key("float", default=0.05, positive=True, doc="report: frequency band around nominal, Hz"),
+        "settle_min": Key("float", default=10.0, low=0, doc="report: minutes at the start left out of the "
+                                                            "frequency figures (the start-up transient)"),
+    },
+    "disturbance": {
+        "bus": Key("int", doc="bus number of the load step"),
+        "step_mw": Key("float", doc="load change, MW (+ = more load)"),
+        "time_s": Key("float", default=0.0, low=0.0,
+                      doc="time of the step, s from the start of the simulated period (unannounced to the MPC)"),
     },
 }
 
@@ -166,6 +207,8 @@ class ProblemSpec:
     period, weather, buildings, schedule, simulation, forecast, occupancy, report : dict
     groups : list of dicts (``[[buildings.group]]``)
     controllers : list of dicts (``[[controller]]``)
+    grid : dict (``[grid]``) for a community problem, else None; network : its Network (or None)
+    disturbances : list of dicts (``[[disturbance]]``: unannounced load steps)
     text : the problem file's text, stored with the results
     base_dir : the problem file's folder; relative paths resolve from it
     """
@@ -184,6 +227,14 @@ class ProblemSpec:
     report: dict[str, Any]
     text: str
     base_dir: Path | None
+    grid: dict[str, Any] | None = None
+    network: Any = None
+    disturbances: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def is_community(self) -> bool:
+        """True when the buildings hang on a grid (a ``[grid]`` table)."""
+        return self.grid is not None
 
     @property
     def start(self) -> datetime:
@@ -209,7 +260,8 @@ def parse_problem(text: str, base_dir: Path | None = None) -> ProblemSpec:
     except tomllib.TOMLDecodeError as exc:
         raise ProblemFileError(f"problem file is not valid TOML: {exc}") from None
     top = validate_table(data, TOP, "")
-    sections = {s: validate_table(top[s], SECTIONS[s], s) for s in SECTIONS if "." not in s and s != "controller"}
+    sections = {s: validate_table(top[s], SECTIONS[s], s) for s in SECTIONS
+                if "." not in s and s not in ("controller", "grid", "disturbance")}
     occupancy = sections["occupancy"]
     if occupancy["arrival_h"] >= occupancy["departure_h"]:
         raise ProblemFileError(f"occupancy.arrival_h = {occupancy['arrival_h']} is not before "
@@ -219,6 +271,10 @@ def parse_problem(text: str, base_dir: Path | None = None) -> ProblemSpec:
     controllers = [validate_table(c, SECTIONS["controller"], f"controller[{i}]")
                    for i, c in enumerate(top["controller"])]
     _check_controllers(controllers, sections["report"])
+    grid = None if top["grid"] is None else validate_table(top["grid"], SECTIONS["grid"], "grid")
+    disturbances = [validate_table(d, SECTIONS["disturbance"], f"disturbance[{i}]")
+                    for i, d in enumerate(top["disturbance"])]
+    network = _check_community(grid, groups, controllers, disturbances, sections["simulation"], base_dir)
     plant_step = sections["simulation"]["plant_step_s"]
     if abs(86400.0 / plant_step - round(86400.0 / plant_step)) > 1e-9:
         raise ProblemFileError(f"simulation.plant_step_s = {plant_step} does not divide a day (86400 s)")
@@ -229,8 +285,73 @@ def parse_problem(text: str, base_dir: Path | None = None) -> ProblemSpec:
         )
     return ProblemSpec(
         name=top["name"], description=top["description"], groups=groups, controllers=controllers,
-        text=text, base_dir=base_dir, **sections,
+        text=text, base_dir=base_dir, grid=grid, network=network, disturbances=disturbances, **sections,
     )
+
+
+def _check_community(grid: dict | None, groups: list[dict], controllers: list[dict], disturbances: list[dict],
+                     simulation: dict, base_dir: Path | None):
+    """Check the grid-related keys; return the network of ``[grid]`` (None without one)."""
+    joint = [i for i, c in enumerate(controllers) if c["type"] == "joint_mpc"]
+    if grid is None:
+        for i, g in enumerate(groups):
+            if g["bus"] is not None:
+                raise ProblemFileError(f"buildings.group[{i}].bus = {g['bus']!r} is not allowed without a [grid] "
+                                       "table")
+        if joint:
+            raise ProblemFileError(f"controller[{joint[0]}].type = 'joint_mpc' needs a [grid] table (the network "
+                                   "the buildings are connected to)")
+        if disturbances:
+            raise ProblemFileError("[[disturbance]] is not allowed without a [grid] table")
+        return None
+    from sccopt.grid.problem import network_from_tables
+
+    network = network_from_tables(grid, {"droop": grid["droop"], "time_constant": grid["time_constant"]},
+                                  base_dir or Path.cwd(), where="grid")
+    buses = network.bus_numbers.tolist()
+    generator_buses = sorted({g.bus for g in network.generators})
+    allowed = [b for b in buses if b not in generator_buses]
+    for i, g in enumerate(groups):
+        if g["bus"] is None:
+            raise ProblemFileError(f"buildings.group[{i}].bus is missing; with a [grid] table every group needs the "
+                                   f"bus it is connected to; allowed: {allowed}")
+        if g["bus"] not in buses:
+            raise ProblemFileError(f"buildings.group[{i}].bus = {g['bus']!r} does not exist in {network.name}; "
+                                   f"allowed: {allowed}")
+        if g["bus"] in generator_buses:
+            raise ProblemFileError(f"buildings.group[{i}].bus = {g['bus']!r} is a generator bus; allowed: load "
+                                   f"buses without generators {allowed}")
+    for i, d in enumerate(disturbances):
+        if d["bus"] not in buses:
+            raise ProblemFileError(f"disturbance[{i}].bus = {d['bus']!r} does not exist in {network.name}; "
+                                   f"allowed: {buses}")
+    ratio = simulation["plant_step_s"] / grid["step_s"]
+    if abs(ratio - round(ratio)) > 1e-9:
+        raise ProblemFileError(f"grid.step_s = {grid['step_s']!r} does not divide simulation.plant_step_s = "
+                               f"{simulation['plant_step_s']}; a divisor of it is required")
+    names = {c["name"]: c for c in controllers}
+    for i in joint:
+        c = controllers[i]
+        planner = c["planner"]
+        if planner is not None and (planner not in names or names[planner]["type"] not in BUILDING_MPC_TYPES):
+            allowed_planners = [n for n, cc in names.items() if cc["type"] in BUILDING_MPC_TYPES]
+            raise ProblemFileError(f"controller[{i}].planner = {planner!r} is not a building MPC controller of this "
+                                   f"file; allowed: {', '.join(allowed_planners) or '(none defined)'}")
+        if c["weights"] is not None:
+            from dataclasses import fields as dc_fields
+
+            from sccopt.control.joint_problem import JointWeights
+
+            known = [f.name for f in dc_fields(JointWeights)]
+            for key, value in c["weights"].items():
+                if key not in known:
+                    raise ProblemFileError(f"controller[{i}].weights.{key} is not a known weight; allowed: "
+                                           f"{', '.join(known)}")
+                if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0 or \
+                        value == float("inf"):
+                    raise ProblemFileError(f"controller[{i}].weights.{key} = {value!r} is not allowed; a finite "
+                                           "number >= 0 is required (a negative weight makes the QP non-convex)")
+    return network
 
 
 def _check_controllers(controllers: list[dict], report: dict) -> None:
@@ -242,6 +363,15 @@ def _check_controllers(controllers: list[dict], report: dict) -> None:
     if duplicates:
         raise ProblemFileError(f"controller.name = {duplicates[0]!r} is used twice; names must be unique")
     for i, c in enumerate(controllers):
+        if c["type"] != "joint_mpc":
+            given = [k for k in JOINT_KEYS if c[k] is not None]
+            if given:
+                raise ProblemFileError(f"controller[{i}].{given[0]} is allowed for type 'joint_mpc' only")
+        else:
+            given = [k for k in NOT_JOINT if c[k] is not None]
+            if given:
+                raise ProblemFileError(f"controller[{i}].{given[0]} is not allowed for type 'joint_mpc'; it belongs "
+                                       "to the building MPC named by its planner key")
         if c["type"] == "thermostat":
             given = [k for k in MPC_KEYS if c[k] is not None]
             if given:
@@ -272,7 +402,8 @@ __all__ = ["REQUIRED", "ProblemSpec", "load_problem", "parse_problem", "document
 
 def keys_markdown() -> str:
     """The key tables of problems/README.md, generated from :data:`TOP` and :data:`SECTIONS`."""
-    return keys_table(TOP, SECTIONS, {"buildings.group": "[[buildings.group]]", "controller": "[[controller]]"})
+    return keys_table(TOP, SECTIONS, {"buildings.group": "[[buildings.group]]", "controller": "[[controller]]",
+                                      "disturbance": "[[disturbance]]"})
 
 if __name__ == "__main__":
     print(keys_markdown())

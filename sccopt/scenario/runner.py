@@ -222,11 +222,26 @@ def run_scenario(scenario: Scenario, progress: bool | None = None) -> Results:
     setup = prepare_run(scenario, progress)
     cluster = scenario.cluster
     plant = BuildingPlant(cluster, setup.disturbances, step)
-    runs = {}
+    runs, grid_runs = {}, {}
+    if spec.is_community:
+        from sccopt.scenario import community
+        from sccopt.sim.joint_loop import simulate_droop_response, simulate_joint
+
+        grid_model = community.grid_model_of(spec)
+        load_steps = community.load_steps_of(spec)
     for config in spec.controllers:
+        if config["type"] == "joint_mpc":
+            controller = community.make_joint_controller(config, spec)
+            runs[controller.name], grid_runs[controller.name] = simulate_joint(
+                plant, community.grid_plant_of(spec, grid_model), setup.forecaster(step), controller,
+                setup.initial_state, scenario.n_steps, load_steps=load_steps, progress=progress)
+            continue
         controller = make_controller(config, spec.occupancy["threshold"])
         runs[controller.name] = simulate(cluster, plant, setup.forecaster(step), controller, setup.initial_state,
                                          scenario.n_steps, progress=progress)
+        if spec.is_community:
+            grid_runs[controller.name] = simulate_droop_response(
+                runs[controller.name], plant, community.grid_plant_of(spec, grid_model), load_steps=load_steps)
 
     baseline = spec.report["baseline"] or next(
         (c["name"] for c in spec.controllers if c["type"] == "thermostat"), "")
@@ -254,8 +269,13 @@ def run_scenario(scenario: Scenario, progress: bool | None = None) -> Results:
                            for k in ("accuracy", "false_absent_rate", "false_present_rate")})
         attributes["occupancy_threshold"] = setup.occupancy.threshold
         predicted = setup.occupancy.predicted[setup.main]
+    building_bus = None
+    if spec.is_community:
+        building_bus = community.building_buses(spec)
+        attributes.update({"grid_network": spec.network.name, "grid_band_hz": spec.grid["band_hz"],
+                           "grid_settle_min": spec.grid["settle_min"]})
     return Results(attributes, setup.disturbances.time, setup.comfort, setup.disturbances, cluster, runs,
-                   predicted_occupancy=predicted)
+                   predicted_occupancy=predicted, grid_runs=grid_runs, building_bus=building_bus)
 
 
 def _window(d: Disturbances, window: slice, offset: float) -> Disturbances:

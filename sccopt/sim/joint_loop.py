@@ -1,159 +1,177 @@
-"""Closed loop of buildings and grid: every 5 min the joint MPC decides the buildings' cooling and
-the generators' mechanical power for the next 5 min; the buildings advance by exact ZOH at the
-plant step, the grid's swing DAE by Gear/BDF at the fast step with the true loads.
+"""Closed loop of buildings and grid, and the grid's response to buildings that ignore it.
 
-First version (issue 6 is open): one joint QP per window, optionally tracking the plan of a
-long-horizon building MPC (two levels), load steps as the only unannounced disturbances, no
-governors in the plant, no comparison run.
+:func:`simulate_joint`: every building step the joint MPC (:class:`~sccopt.control.joint_mpc.JointMPC`)
+decides the buildings' cooling and the generators' power references; the buildings advance by exact
+ZOH at the plant step with the true disturbances (true occupancy), the grid by BDF at the fast step
+with the true loads (HVAC as applied, the true miscellaneous load, fixed loads and any unannounced
+load steps) and droop governors on top of the references.
+
+:func:`simulate_droop_response`: the grid under a building run that did not consider it (thermostat
+or building MPC): generator references fixed at the initial dispatch, frequency held by the
+governors' droop alone.
 """
 
 from __future__ import annotations
 
+import time as wallclock
 from dataclasses import dataclass
 
 import numpy as np
 
-from sccopt.buildings import BuildingCluster
-from sccopt.control.joint_problem import JointWeights, joint_problem
+from sccopt.control.base import Measurement
+from sccopt.control.joint_mpc import JointMPC
 from sccopt.errors import SccoptInputError
+from sccopt.grid.run import GridResults
 from sccopt.grid.simulate import LoadStep
-from sccopt.grid.swing import GridModel
-from sccopt.ocp.discretisation import get_discretisation
-from sccopt.ocp.grid import MultiRateGrid
+from sccopt.sim.closed_loop import ControllerRun
 from sccopt.sim.forecast import Forecaster
+from sccopt.sim.grid_plant import GridPlant
 from sccopt.sim.plant import BuildingPlant
 
 
 @dataclass
-class JointRun:
-    """Trajectories of a joint closed loop.
+class FixedLoad:
+    """The network's fixed bus loads plus load steps (MW at ``time_s`` s from the start, unannounced)."""
 
-    Attributes
-    ----------
-    building_time : (T,) s; zone_temperature, cooling_power : (T, n) °C, W thermal (plant step)
-    grid_time : (K,) s; grid_state : (K, n_x) rad, rad/s; mechanical_power : (K, n_gen) pu (fast step)
-    bus_frequency_hz : (K, n_bus) Hz
-    solve_time : (windows,) s per joint QP; status : (windows,) str
-    """
+    base_pu: np.ndarray
+    bus_index: dict[int, int]
+    base_mva: float
+    load_steps: tuple[LoadStep, ...] = ()
 
-    building_time: np.ndarray
-    zone_temperature: np.ndarray
-    cooling_power: np.ndarray
-    grid_time: np.ndarray
-    grid_state: np.ndarray
-    mechanical_power: np.ndarray
-    bus_frequency_hz: np.ndarray
-    solve_time: np.ndarray
-    status: np.ndarray
-
-
-def simulate_joint(cluster: BuildingCluster, grid_model: GridModel, plant: BuildingPlant, forecaster: Forecaster,
-                   initial_state: np.ndarray, n_windows: int, *, window_slow_steps: int = 1, slow_step: float = 300.0,
-                   fast_step: float = 10.0, weights: JointWeights | None = None, backend: str = "clarabel",
-                   load_steps: tuple[LoadStep, ...] = (), bdf_order: int = 2, planner=None) -> JointRun:
-    """Run the joint MPC for ``n_windows`` slow steps (see the module docstring).
-
-    ``planner``: an optional building MPC (e.g. the LP-MPC with a 12-h horizon, the two-level
-    scheme's upper level) re-solved every window; the joint QP tracks its cooling plan.
-    """
-    grid = MultiRateGrid.from_steps(slow_step, fast_step, window_slow_steps)
-    ratio = slow_step / plant.step
-    if abs(ratio - round(ratio)) > 1e-9 or abs(plant.step / fast_step - round(plant.step / fast_step)) > 1e-9:
-        raise SccoptInputError(f"plant step {plant.step} s must divide the slow step {slow_step} s and be a "
-                               f"multiple of the fast step {fast_step} s")
-    per_slow, per_plant = int(round(ratio)), int(round(plant.step / fast_step))
-    problem = joint_problem(cluster, grid_model, grid, weights=weights or JointWeights(), bdf_order=bdf_order)
-    solver = problem.ocp.solver(backend)
-    net = grid_model.network
-    x_grid, u0, w0 = grid_model.operating_point()
-    power_prev = u0[grid_model.mechanical_power_inputs]
-    fixed = w0[grid_model.fixed_load_disturbances]
-    to_pu = grid_model.building_incidence / (np.asarray(cluster.cop) * net.base_mva * 1e6)[None, :]
-    misc_to_pu = grid_model.building_incidence / (net.base_mva * 1e6)
-    bdf = get_discretisation("bdf", order=bdf_order)
-    F_window = grid.fast_per_slow  # fast steps applied per window (the first slow step)
-    state = np.array(initial_state, dtype=float)
-    if planner is not None:
-        from sccopt.control.base import ControlContext
-
-        planner.reset(ControlContext(cluster, plant.step, forecaster))
-    zones, coolings, grid_states, powers, statuses, times = [], [], [x_grid], [], [], []
-    n_f = grid.fast.n
-
-    def fixed_load(t0: float, n_points: int, known_at: float | None = None) -> np.ndarray:
-        """Fixed bus loads from ``t0`` on; with ``known_at`` only the steps that happened by then
-        (unannounced: the MPC learns of a step once it has happened)."""
-        t = t0 + np.arange(n_points) * fast_step
-        load = np.tile(fixed[:, None], (1, n_points))
-        for step in load_steps:
-            if known_at is not None and step.time_s > known_at:
+    def intervals(self, t0: float, n: int, step: float, known_at: float | None = None) -> np.ndarray:
+        """(n_bus, n) pu over the intervals ``[t0 + j step, t0 + (j+1) step)``; with ``known_at`` only
+        the load steps that have happened by then (the MPC learns of a step once it happened)."""
+        t = t0 + np.arange(n) * step
+        load = np.tile(self.base_pu[:, None], (1, n))
+        for s in self.load_steps:
+            if known_at is not None and s.time_s > known_at:
                 continue
-            load[net.bus_index(step.bus)] += np.where(t >= step.time_s, step.step_mw / net.base_mva, 0.0)
+            load[self.bus_index[s.bus]] += np.where(t >= s.time_s - 1e-9, s.step_mw / self.base_mva, 0.0)
         return load
 
-    for w in range(n_windows):
-        t0 = w * slow_step
+
+def fixed_load_of(plant: GridPlant, load_steps=()) -> FixedLoad:
+    """The :class:`FixedLoad` of ``plant``'s network, with ``load_steps`` checked against its buses."""
+    net = plant.network
+    for s in load_steps:
+        net.bus_index(s.bus, what="load step bus")
+    base = plant.grid_model.operating_point()[2][plant.grid_model.fixed_load_disturbances]
+    return FixedLoad(base, {int(b): k for k, b in enumerate(net.bus_numbers)}, net.base_mva, tuple(load_steps))
+
+
+def _check_steps(plant_step: float, step: float, fast_step: float) -> tuple[int, int]:
+    per_slow, per_plant = step / plant_step, plant_step / fast_step
+    if abs(per_slow - round(per_slow)) > 1e-9 or abs(per_plant - round(per_plant)) > 1e-9 or per_plant < 1:
+        raise SccoptInputError(f"plant step {plant_step} s must divide the building step {step} s and be a "
+                               f"whole multiple of the grid step {fast_step} s")
+    return int(round(per_slow)), int(round(per_plant))
+
+
+def simulate_joint(plant: BuildingPlant, grid_plant: GridPlant, forecaster: Forecaster, controller: JointMPC,
+                   initial_state: np.ndarray, n_steps: int, *, load_steps: tuple[LoadStep, ...] = (),
+                   progress: bool | None = None) -> tuple[ControllerRun, GridResults]:
+    """Run ``controller`` for ``n_steps`` plant steps (a whole number of building steps).
+
+    The grid starts at the DC power-flow equilibrium of the fixed loads plus the buildings'
+    forecast miscellaneous load at t = 0 (HVAC off): the joint MPC's first window dispatches the
+    generators for the HVAC it chooses, so the first minutes carry that start-up transient.
+    """
+    cluster = plant.cluster
+    per_slow, per_plant = _check_steps(plant.step, controller.step, controller.fast_step)
+    if n_steps % per_slow:
+        raise SccoptInputError(f"n_steps = {n_steps} is not a whole number of building steps ({per_slow} plant "
+                               "steps each)")
+    started = wallclock.perf_counter()
+    gm = grid_plant.grid_model
+    controller.reset(cluster, gm, forecaster, plant.step)
+    fixed = fixed_load_of(grid_plant, load_steps)
+    misc_to_pu = gm.building_incidence / (grid_plant.network.base_mva * 1e6)
+    hvac_to_pu = misc_to_pu / np.asarray(cluster.cop)[None, :]
+    misc0 = forecaster.window(0.0, 1, plant.step).misc_electric_power[0]
+    x0, dispatch = grid_plant.equilibrium(misc_to_pu @ misc0)
+    grid_plant.start(x0)
+    n = cluster.n_buildings
+    state = np.array(initial_state, dtype=float).reshape(n, 2)
+    zone, wall, cooling_out = (np.empty((n_steps, n)) for _ in range(3))
+    grid_states, references = [x0], [dispatch]
+    previous = dispatch
+    n_x, h = gm.model.n_x, controller.fast_step
+    F_window = per_slow * per_plant
+    iterator = range(n_steps // per_slow)
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(iterator, desc=controller.name, unit="window")
+    for w in iterator:
         k0 = w * per_slow
-        f = forecaster.window(t0, window_slow_steps * per_slow + 1, plant.step)  # plant-step samples
-        slow = forecaster.window(t0, window_slow_steps + 1, slow_step)
-        late = forecaster.window(t0 + slow_step - plant.step, window_slow_steps, slow_step).comfort
-        misc_fast = np.repeat((misc_to_pu @ f.misc_electric_power.T), per_plant, axis=1)[:, : n_f + 1]
-        misc_fast = np.hstack([misc_fast, np.repeat(misc_fast[:, -1:], n_f + 1 - misc_fast.shape[1], axis=1)])
-        n = cluster.n_buildings
-        values = {
-            "initial_wall": state[:, 0], "initial_zone": state[:, 1],
-            "ambient": slow.ambient_temperature[None, :], "solar": slow.solar_gain.T, "internal": slow.internal_gain.T,
-            "lower": np.broadcast_to(late.lower, (n, window_slow_steps)),
-            "upper": np.broadcast_to(late.upper, (n, window_slow_steps)),
-            "setpoint": np.broadcast_to(late.setpoint, (n, window_slow_steps)),
-            "plan": _plan(planner, t0, state, n, window_slow_steps),
-            "grid_initial": x_grid, "fixed_load": fixed_load(t0, n_f + 1, known_at=t0), "misc_load": misc_fast,
-            "previous_power": power_prev,
-        }
-        solution = solver.solve(values, require_optimal=True)
-        statuses.append(solution.status.value)
-        times.append(solution.timings["total"])
-        cooling = np.clip(solution.value(problem.cooling)[:, 0], 0.0, np.asarray(cluster.cooling_capacity))
-        p_m = solution.value(problem.mechanical_power)[:, :F_window]
-        # buildings: plant steps with the decided cooling
+        t0 = k0 * plant.step
+        measurement = Measurement(t0, state[:, 1].copy(), state[:, 0].copy())
+        known = fixed.intervals(t0, controller.grid.fast.n, h, known_at=t0)
+        decision = controller.decide(measurement, grid_plant.state[:n_x], previous, known)
+        true_load = fixed.intervals(t0, F_window, h)
         for j in range(per_slow):
-            zones.append(state[:, 1].copy())
-            coolings.append(cooling.copy())
-            state = plant.advance(state, cooling, k0 + j)
-        # grid: the true loads (misc at the plant step, HVAC as applied), BDF at the fast step
-        true_misc = np.repeat(misc_to_pu @ plant_misc(plant, forecaster, k0, per_slow).T, per_plant, axis=1)
-        bus = fixed_load(t0, F_window + 1) + np.hstack([true_misc[:, :1], true_misc]) + \
-            np.repeat((to_pu @ cooling)[:, None], F_window + 1, axis=1)
-        n_b = grid_model.n_buildings
-        U = np.vstack([p_m, np.zeros((n_b, F_window))])
-        W = np.vstack([bus, np.zeros((n_b, F_window + 1))])
-        X = bdf.simulate(grid_model.model, x_grid, U, W, None, fast_step)
-        grid_states += list(X[:, 1:].T)
-        powers += list(p_m.T)
-        x_grid = X[:, -1]
-        power_prev = p_m[:, -1]
-    grid_states = np.array(grid_states)
-    omega = grid_states[:, grid_model.bus_frequency_indices]
-    return JointRun(np.arange(len(zones)) * plant.step, np.array(zones), np.array(coolings),
-                    np.arange(grid_states.shape[0]) * fast_step, grid_states, np.array(powers),
-                    grid_model.frequency_hz(omega), np.array(times), np.array(statuses))
+            k = k0 + j
+            zone[k], wall[k], cooling_out[k] = state[:, 1], state[:, 0], decision.cooling
+            misc = plant.disturbances.misc_electric_power[min(k, plant.disturbances.time.size - 1)]
+            true_load[:, j * per_plant:(j + 1) * per_plant] += (misc_to_pu @ misc + hvac_to_pu @ decision.cooling
+                                                                )[:, None]
+            state = plant.advance(state, decision.cooling, k)
+        X = grid_plant.advance(decision.power, true_load)
+        grid_states += list(X.T)
+        references += list(decision.power.T)
+        previous = decision.power[:, -1]
+    controller.close()
+    run = ControllerRun(controller.name, np.arange(n_steps) * plant.step, zone, wall, cooling_out,
+                        cooling_out / np.asarray(cluster.cop)[None, :], state, controller.step,
+                        wallclock.perf_counter() - started,
+                        {k: np.asarray(v) for k, v in controller.diagnostics.items()})
+    settings = {"mode": "joint_mpc", **{f"qp_{k}": v for k, v in controller.qp_size.items()},
+                "qp_build_time_s": controller.build_time}
+    grid = grid_results(grid_plant, np.array(grid_states), np.array(references), settings, load_steps)
+    return run, grid
 
 
-def _plan(planner, t0: float, state: np.ndarray, n: int, steps: int) -> np.ndarray:
-    """The planner's cooling plan for the window's slow steps (zeros without a planner), W."""
-    if planner is None:
-        return np.zeros((n, steps))
-    from sccopt.control.base import Measurement
+def simulate_droop_response(run: ControllerRun, plant: BuildingPlant, grid_plant: GridPlant, *,
+                            load_steps: tuple[LoadStep, ...] = ()) -> GridResults:
+    """The grid under ``run``'s building loads (HVAC electric + true miscellaneous), droop only.
 
-    planner.compute(Measurement(t0, state[:, 1].copy(), state[:, 0].copy()))
-    plan = planner.last_plan
-    if plan.shape[1] < steps:
-        plan = np.hstack([plan, np.repeat(plan[:, -1:], steps - plan.shape[1], axis=1)])
-    return plan[:, :steps]
+    Generator references stay at the DC power-flow dispatch of the loads of the first plant step.
+    """
+    h = grid_plant.fast_step
+    per_plant = plant.step / h
+    if abs(per_plant - round(per_plant)) > 1e-9 or per_plant < 1:
+        raise SccoptInputError(f"plant step {plant.step} s must be a whole multiple of the grid step {h} s")
+    per_plant = int(round(per_plant))
+    gm = grid_plant.grid_model
+    T = run.time.size
+    misc = plant.disturbances.misc_electric_power[np.minimum(np.arange(T), plant.disturbances.time.size - 1)]
+    to_pu = gm.building_incidence / (grid_plant.network.base_mva * 1e6)
+    building = to_pu @ (run.electric_power + misc).T  # (n_bus, T)
+    x0, dispatch = grid_plant.equilibrium(building[:, 0])
+    grid_plant.start(x0)
+    fixed = fixed_load_of(grid_plant, load_steps)
+    load = fixed.intervals(0.0, T * per_plant, h) + np.repeat(building, per_plant, axis=1)
+    reference = np.repeat(dispatch[:, None], T * per_plant, axis=1)
+    X = grid_plant.advance(reference, load)
+    states = np.vstack([x0[None, :], X.T])
+    return grid_results(grid_plant, states, np.vstack([dispatch[None, :], reference.T]), {"mode": "droop_only"},
+                        load_steps)
 
 
-def plant_misc(plant: BuildingPlant, forecaster: Forecaster, k0: int, n: int) -> np.ndarray:
-    """The true miscellaneous electric power (W) of the next ``n`` plant steps, (n, buildings)."""
-    d = forecaster.disturbances
-    idx = np.minimum(k0 + np.arange(n), d.time.size - 1)
-    return d.misc_electric_power[idx]
+def grid_results(grid_plant: GridPlant, states: np.ndarray, reference: np.ndarray, settings: dict,
+                 load_steps=()) -> GridResults:
+    """Package plant states (K, n_state) and references (K, n_gen) as :class:`GridResults`."""
+    gm, net = grid_plant.grid_model, grid_plant.network
+    n_x = gm.model.n_x
+    mech = grid_plant.mechanical_power(states.T, reference.T).T
+    return GridResults(
+        attributes={}, time=np.arange(states.shape[0]) * grid_plant.fast_step, bus_number=net.bus_numbers,
+        bus_angle=states[:, gm.bus_angle_indices], bus_omega=states[:, gm.bus_frequency_indices],
+        generator_bus=np.array([g.bus for g in net.generators]),
+        inertia_s=np.array([g.inertia_s for g in net.generators]), rotor_angle=states[:, gm.rotor_node],
+        rotor_omega=states[:, gm.rotor_frequency_indices], mechanical_power=mech,
+        electrical_power=grid_plant.electrical_power(states[:, :n_x].T).T, base_mva=net.base_mva,
+        frequency_hz=net.frequency_hz, network_name=net.name,
+        settings={"step_s": grid_plant.fast_step, "governors": bool(grid_plant.governed.size),
+                  "generator_cost": [list(g.cost) if g.cost else [0.0, 0.0, 0.0] for g in net.generators], **settings},
+        load_steps=[{"bus": s.bus, "step_mw": s.step_mw, "time_s": s.time_s} for s in load_steps])

@@ -18,6 +18,7 @@ class BuildingPlant:
 
     def __init__(self, cluster: BuildingCluster, disturbances: Disturbances, step: float) -> None:
         self.cluster = cluster
+        self.disturbances = disturbances  # the true series (the grid plant reads its misc load)
         self.step = float(step)
         a_d, b_u, b_w = cluster.zoh_matrices(self.step)
         self._a_d = a_d

@@ -1,0 +1,179 @@
+"""The joint building–grid MPC controller (Eq. 10), the lower level of the two-level scheme.
+
+Every building step (5 min) it solves the joint QP of :func:`sccopt.control.joint_problem.joint_problem`
+over its window (one or more building steps; the grid's 10-s steps nested inside) from the measured
+building and grid states, and returns the buildings' cooling for the first building step and the
+generators' power references for its fast steps. An optional planner (a building MPC, e.g. the
+occupancy-based LP-MPC with a 12-h horizon: the upper level) is re-solved first; the joint QP then
+takes the planner's comfort bounds and tracks its cooling plan. The QP is built once per run.
+
+A window whose QP does not end optimal is recorded (status, ``fallback = 1``) and the configured
+fallback applies: the planner's first cooling step (or the previous cooling without a planner)
+and the previous power references held — never a silently substituted solution.
+"""
+
+from __future__ import annotations
+
+import time as wallclock
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sccopt.buildings import BuildingCluster
+from sccopt.control.base import ControlContext, Measurement
+from sccopt.control.forecast_values import building_window_values
+from sccopt.control.joint_problem import JointWeights, joint_problem
+from sccopt.errors import SccoptInputError
+from sccopt.grid.swing import GridModel
+from sccopt.ocp.grid import MultiRateGrid
+from sccopt.sim.forecast import Forecaster
+
+#: Default backend of the joint QP (see docs/joint.md for the measured comparison).
+DEFAULT_JOINT_BACKEND = "clarabel"
+
+
+@dataclass
+class JointDecision:
+    """One window's decision: ``cooling`` (n,) W thermal for the first building step, ``power``
+    (n_gen, F) pu generator power references for its fast steps, ``ok`` False if a fallback applied."""
+
+    cooling: np.ndarray
+    power: np.ndarray
+    ok: bool
+
+
+@dataclass
+class JointMPC:
+    """Joint building–grid MPC (module docstring).
+
+    Attributes
+    ----------
+    name : label in results
+    window_steps : building steps in the QP window (1 = the paper's 5-min window)
+    step : building step, s (300); fast_step : grid step, s (10; divides ``step``)
+    weights : :class:`~sccopt.control.joint_problem.JointWeights`
+    frequency_band_hz : soft band of every bus frequency, Hz
+    ramp_limit_mw_per_min : generator ramp limit, MW/min (None: none)
+    bdf_order : Gear/BDF order of the grid discretisation
+    backend, backend_options : QP backend (name or solver profile) and its options
+    planner : building MPC of the upper level, or None (the QP then sees the schedule's bounds and
+        tracks nothing)
+    """
+
+    name: str
+    window_steps: int = 1
+    step: float = 300.0
+    fast_step: float = 10.0
+    weights: JointWeights = field(default_factory=JointWeights)
+    frequency_band_hz: float = 0.05
+    ramp_limit_mw_per_min: float | None = None
+    bdf_order: int = 2
+    backend: str = DEFAULT_JOINT_BACKEND
+    backend_options: dict = field(default_factory=dict)
+    planner: object | None = None
+    diagnostics: dict[str, list] = field(default_factory=dict, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if int(self.window_steps) != self.window_steps or self.window_steps < 1:
+            raise SccoptInputError(f"controller {self.name!r}: window_steps = {self.window_steps!r} is not allowed; "
+                                   "a whole number >= 1 is required")
+        ratio = self.step / self.fast_step
+        if self.fast_step <= 0 or abs(ratio - round(ratio)) > 1e-9:
+            raise SccoptInputError(f"controller {self.name!r}: grid step {self.fast_step!r} s does not divide the "
+                                   f"building step {self.step} s; a divisor of it is required")
+        if self.planner is not None and abs(self.planner.step - self.step) > 1e-9:
+            raise SccoptInputError(f"controller {self.name!r}: planner {self.planner.name!r} step = "
+                                   f"{self.planner.step} s; the joint MPC's building step {self.step} s is required")
+
+    # --- set-up, once per run --------------------------------------------------------------------
+
+    def reset(self, cluster: BuildingCluster, grid_model: GridModel, forecaster: Forecaster,
+              plant_step: float) -> None:
+        """Build the joint QP and its solver once; reset the planner."""
+        self.diagnostics = {}
+        self.cluster, self.grid_model, self.forecaster = cluster, grid_model, forecaster
+        self.plant_step = float(plant_step)
+        self.grid = MultiRateGrid.from_steps(self.step, self.fast_step, self.window_steps)
+        started = wallclock.perf_counter()
+        self.problem = joint_problem(cluster, grid_model, self.grid, weights=self.weights,
+                                     frequency_band_hz=self.frequency_band_hz,
+                                     ramp_limit_mw_per_min=self.ramp_limit_mw_per_min, bdf_order=self.bdf_order)
+        self.solver = self.problem.ocp.solver(self.backend, **self.backend_options)
+        self.build_time = wallclock.perf_counter() - started
+        net = grid_model.network
+        self._misc_to_pu = grid_model.building_incidence / (net.base_mva * 1e6)
+        self._cooling = np.zeros(cluster.n_buildings)
+        if self.planner is not None:
+            self.planner.reset(ControlContext(cluster, plant_step, forecaster))
+
+    @property
+    def qp_size(self) -> dict[str, int]:
+        """Variables, constraint rows and nonzeros of the joint QP."""
+        tr = self.solver.transcription
+        return {"variables": int(tr.n_variables), "rows": int(tr.n_rows), "nonzeros": int(tr.A.nnz)}
+
+    # --- one window --------------------------------------------------------------------------------
+
+    def values(self, measurement: Measurement, grid_state: np.ndarray, previous_power: np.ndarray,
+               fixed_load: np.ndarray) -> dict[str, np.ndarray]:
+        """The QP's parameter values (names of :func:`joint_problem`) for the window at ``measurement``.
+
+        ``grid_state`` (n_x,) swing-model state; ``previous_power`` (n_gen,) pu; ``fixed_load``
+        (n_bus, F) pu known fixed bus load over each fast interval of the window.
+        """
+        S, F = self.window_steps, self.grid.fast.n
+        if self.planner is not None:
+            building = self.planner.parameter_values(measurement)
+            building = {k: (v[:, : S + 1] if k in ("ambient", "solar", "internal") else
+                            v[:, :S] if k in ("lower", "upper", "setpoint") else v) for k, v in building.items()}
+            if building["lower"].shape[1] < S or building["ambient"].shape[1] < S + 1:
+                raise SccoptInputError(f"controller {self.name!r}: the planner's horizon is shorter than the "
+                                       f"window ({S} building steps)")
+            cooling = self.planner.compute(measurement)
+            plan = self.planner.last_plan[:, :S]
+            self._planned_first = cooling
+        else:
+            building = building_window_values(self.forecaster, measurement, S, self.step)
+            plan = np.zeros((self.cluster.n_buildings, S))
+            self._planned_first = self._cooling
+        # forecast miscellaneous load: interval j of the fast grid lies in plant step floor(j h / plant)
+        n_plant = int(np.ceil(F * self.fast_step / self.plant_step)) + 1
+        misc = self.forecaster.window(measurement.time, n_plant, self.plant_step).misc_electric_power  # (P, n)
+        k = np.minimum((np.arange(F) * self.fast_step // self.plant_step).astype(int), n_plant - 1)
+        misc_pu = self._misc_to_pu @ misc[k].T  # (n_bus, F)
+        to_points = lambda a: np.hstack([a[:, :1], a])  # noqa: E731 - point j carries interval j-1
+        return {**building, "plan": plan, "grid_initial": np.asarray(grid_state, dtype=float),
+                "fixed_load": to_points(np.asarray(fixed_load, dtype=float)), "misc_load": to_points(misc_pu),
+                "previous_power": np.asarray(previous_power, dtype=float)}
+
+    def decide(self, measurement: Measurement, grid_state: np.ndarray, previous_power: np.ndarray,
+               fixed_load: np.ndarray) -> JointDecision:
+        """Solve the window's QP; the first building step's cooling and its fast steps' power references."""
+        started = wallclock.perf_counter()
+        values = self.values(measurement, grid_state, previous_power, fixed_load)
+        solution = self.solver.solve(values)
+        n_fast = self.grid.fast_per_slow
+        capacity = np.asarray(self.cluster.cooling_capacity)
+        if solution.ok:
+            cooling = np.clip(solution.value(self.problem.cooling)[:, 0], 0.0, capacity)
+            power = solution.value(self.problem.mechanical_power)[:, :n_fast]
+        else:  # recorded fallback: the planner's (or previous) cooling, references held
+            cooling = np.clip(np.asarray(self._planned_first, dtype=float), 0.0, capacity)
+            power = np.repeat(np.asarray(previous_power, dtype=float)[:, None], n_fast, axis=1)
+        self._cooling = cooling
+        self.record(status=solution.status.value, backend_status=str(solution.backend_status),
+                    iterations=solution.iterations,
+                    solve_time=solution.timings["total"], backend_time=solution.timings["backend"],
+                    objective=solution.objective, fallback=int(not solution.ok),
+                    window_time=wallclock.perf_counter() - started)
+        return JointDecision(cooling, power, solution.ok)
+
+    def record(self, **values: float) -> None:
+        """Append one value per name to the per-window diagnostics."""
+        for key, value in values.items():
+            self.diagnostics.setdefault(key, []).append(value)
+
+    def close(self) -> None:
+        """Release the planner's resources."""
+        if self.planner is not None:
+            self.planner.close()

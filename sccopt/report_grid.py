@@ -1,0 +1,84 @@
+"""Grid figures of a community run: per-bus frequency excursions, generator energy and cost, QP sizes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sccopt.grid.run import GridResults
+
+
+def grid_run_summary(grid: GridResults, band_hz: float = 0.05, settle_s: float = 600.0) -> dict:
+    """JSON-ready grid figures of one run.
+
+    Per bus (after the first ``settle_s`` s, the start-up transient; ``_all`` over the whole run):
+    ``max_abs_deviation_hz``, ``time_outside_band_s`` (|Δf| > ``band_hz``, counted per grid step).
+    Generators: ``energy_mwh`` (electrical output), ``cost_usd`` (the case's quadratic cost on it),
+    ``max_mw``. ``qp``: the joint QP's size and build time when the run was a joint MPC.
+    """
+    h = float(grid.settings.get("step_s", np.diff(grid.time[:2])[0] if grid.time.size > 1 else 1.0))
+    deviation = np.abs(grid.bus_omega) / (2.0 * math.pi)  # (K, n) Hz
+    after = grid.time >= settle_s
+    # each point stands for the step that ends at it: skip the initial point in time counts
+    steps = np.arange(grid.time.size) > 0
+    buses = {}
+    for j, b in enumerate(grid.bus_number):
+        d = deviation[:, j]
+        buses[str(int(b))] = {
+            "max_abs_deviation_hz": float(d[after].max()) if after.any() else None,
+            "time_outside_band_s": float(np.sum((d > band_hz) & after & steps) * h),
+            "max_abs_deviation_hz_all": float(d.max()),
+            "time_outside_band_s_all": float(np.sum((d > band_hz) & steps) * h),
+        }
+    costs = grid.settings.get("generator_cost") or [[0.0, 0.0, 0.0]] * grid.generator_bus.size
+    p_mw = grid.electrical_power[1:] * grid.base_mva  # (K-1, G) over the steps
+    generators = []
+    for g, b in enumerate(grid.generator_bus):
+        c2, c1, c0 = costs[g]
+        p = p_mw[:, g]
+        generators.append({"bus": int(b), "energy_mwh": float(p.sum() * h / 3600.0),
+                           "cost_usd": float(np.sum(c2 * p * p + c1 * p + c0) * h / 3600.0),
+                           "max_mw": float(p.max()) if p.size else None})
+    worst = max((v["max_abs_deviation_hz"] or 0.0) for v in buses.values())
+    out = {"mode": grid.settings.get("mode", ""), "band_hz": band_hz, "settle_s": settle_s,
+           "max_abs_deviation_hz": worst,
+           "time_outside_band_s": max(v["time_outside_band_s"] for v in buses.values()),
+           "within_band": bool(worst <= band_hz), "buses": buses, "generators": generators,
+           "generator_energy_mwh": float(sum(g["energy_mwh"] for g in generators)),
+           "generator_cost_usd": float(sum(g["cost_usd"] for g in generators))}
+    qp = {k.removeprefix("qp_"): v for k, v in grid.settings.items() if k.startswith("qp_")}
+    if qp:
+        out["qp"] = qp
+    return out
+
+
+def format_grid_runs(grid: dict) -> list[str]:
+    """Text lines of the per-controller grid summaries (``summary['grid']``)."""
+    if not grid:
+        return []
+    first = next(iter(grid.values()))
+    lines = ["", f"Grid - bus frequencies after the first {first['settle_s'] / 60:g} min "
+                 f"(band ±{first['band_hz']:g} Hz), generators over the run"]
+    header = ["controller", "mode", "max|Δf| Hz", "outside band min", "within", "gen MWh", "gen cost $"]
+    rows = [[name, s["mode"], f"{s['max_abs_deviation_hz']:.4f}", f"{s['time_outside_band_s'] / 60:.1f}",
+             "yes" if s["within_band"] else "NO", f"{s['generator_energy_mwh']:.1f}", f"{s['generator_cost_usd']:.0f}"]
+            for name, s in grid.items()]
+    lines += _table(header, rows)
+    buses = list(first["buses"])
+    lines += ["", "max |Δf| per bus, Hz (after the start-up)"]
+    lines += _table(["controller"] + [f"bus {b}" for b in buses],
+                    [[name] + [f"{s['buses'][b]['max_abs_deviation_hz']:.4f}" for b in buses]
+                     for name, s in grid.items()])
+    for name, s in grid.items():
+        if "qp" in s:
+            q = s["qp"]
+            lines.append(f"{name}: joint QP {q.get('variables', 0):,} variables, {q.get('rows', 0):,} rows, "
+                         f"{q.get('nonzeros', 0):,} nonzeros, built in {q.get('build_time_s', float('nan')):.2f} s")
+    return lines
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    widths = [max(len(header[j]), *(len(r[j]) for r in rows)) for j in range(len(header))]
+    return ["  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True))] + \
+        ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]

@@ -1,0 +1,61 @@
+"""Community problems (a ``[grid]`` table): the buildings' grid, the joint MPC, and each run's grid response."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sccopt.control.joint_mpc import DEFAULT_JOINT_BACKEND, JointMPC
+from sccopt.control.joint_problem import JointWeights
+from sccopt.grid.simulate import LoadStep
+from sccopt.grid.swing import GridModel
+from sccopt.scenario.problem import ProblemSpec
+from sccopt.sim.grid_plant import GridPlant, community_grid_model
+
+
+def building_buses(spec: ProblemSpec) -> np.ndarray:
+    """(n,) the bus of every building, in population order (groups in file order)."""
+    return np.concatenate([np.full(g["count"], g["bus"], dtype=int) for g in spec.groups])
+
+
+def grid_model_of(spec: ProblemSpec) -> GridModel:
+    """The swing model of the problem's network with its buildings connected."""
+    return community_grid_model(spec.network, building_buses(spec))
+
+
+def grid_plant_of(spec: ProblemSpec, grid_model: GridModel) -> GridPlant:
+    """A fresh grid plant with the ``[grid]`` table's step, order and governors."""
+    g = spec.grid
+    return GridPlant(grid_model, fast_step=g["step_s"], governors=g["governors"], bdf_order=g["order"])
+
+
+def load_steps_of(spec: ProblemSpec) -> tuple[LoadStep, ...]:
+    """The ``[[disturbance]]`` load steps (s from the start of the simulated period)."""
+    return tuple(LoadStep(bus=d["bus"], step_mw=d["step_mw"], time_s=d["time_s"]) for d in spec.disturbances)
+
+
+def make_joint_controller(config: dict, spec: ProblemSpec) -> JointMPC:
+    """A :class:`JointMPC` from its ``[[controller]]`` table; its planner from the table it names."""
+    from sccopt.scenario.runner import make_controller
+
+    planner = None
+    if config["planner"] is not None:
+        planner_config = next(c for c in spec.controllers if c["name"] == config["planner"])
+        planner = make_controller({**planner_config, "name": f"{config['name']}_planner"},
+                                  spec.occupancy["threshold"])
+
+    def given(key, default):
+        return default if config[key] is None else config[key]
+
+    return JointMPC(
+        config["name"],
+        window_steps=given("window_steps", 1),
+        step=given("step_s", 300.0),
+        fast_step=spec.grid["step_s"],
+        weights=JointWeights(**dict(given("weights", {}))),
+        frequency_band_hz=given("frequency_band_hz", 0.05),
+        ramp_limit_mw_per_min=config["ramp_limit_mw_per_min"],
+        bdf_order=spec.grid["order"],
+        backend=given("backend", DEFAULT_JOINT_BACKEND),
+        backend_options=dict(given("backend_options", {})),
+        planner=planner,
+    )

@@ -1,0 +1,144 @@
+"""Community problems: buildings on the grid in problem files, runs, results, report and figures."""
+
+import json
+
+import numpy as np
+import pytest
+
+import sccopt
+from sccopt.cli import main
+from sccopt.errors import ProblemFileError
+from sccopt.report import summarize
+from sccopt.results import load_results, write_results
+from sccopt.scenario import parse_problem
+
+BASE = """
+name = "community"
+[period]
+start = "2013-07-09T10:00"
+days = 0.0833333333333
+warmup_days = 0.5
+[weather]
+file = "pvlib:723170TYA.CSV"
+[buildings]
+seed = 4
+[[buildings.group]]
+archetype = "medium_office"
+count = 3
+bus = 5
+peak_hvac_electric_kw = 2000
+[[buildings.group]]
+archetype = "medium_office"
+count = 3
+bus = 9
+peak_hvac_electric_kw = 2000
+[grid]
+case = "case9"
+settle_min = 5
+[[controller]]
+name = "lp"
+type = "lp_mpc"
+horizon_h = 3
+[[controller]]
+name = "joint"
+type = "joint_mpc"
+planner = "lp"
+"""
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    spec = parse_problem(BASE + '[[disturbance]]\nbus = 7\nstep_mw = 20\ntime_s = 1500\n')
+    r = sccopt.run(spec, progress=False)
+    path = tmp_path_factory.mktemp("community") / "community.h5"
+    write_results(path, r)
+    return r, path
+
+
+def test_joint_mpc_keeps_the_band_where_droop_alone_does_not(results):
+    r, _ = results
+    summary = summarize(r)["grid"]
+    assert summary["lp"]["mode"] == "droop_only" and summary["joint"]["mode"] == "joint_mpc"
+    # an unannounced 20 MW step at 1500 s: droop alone settles at 0.2 pu ω_s / stiffness / 2π = 0.15 Hz;
+    # the joint MPC sees it at the next window (1800 s) and re-dispatches
+    assert summary["lp"]["max_abs_deviation_hz"] > 0.1
+    assert summary["lp"]["time_outside_band_s"] > 600
+    joint = r.grid_runs["joint"]
+    deviation = np.abs(joint.bus_omega).max(axis=1) / (2 * np.pi)
+    t = joint.time
+    assert deviation[(t > 300) & (t < 1500)].max() < 0.05
+    assert deviation[t > 1900].max() < 0.05
+    assert summary["joint"]["time_outside_band_s"] <= 400  # only until the next window
+    assert np.all(r.runs["joint"].diagnostics["status"] == "optimal")
+    # energy accounting: generator electrical energy ~ loads (fixed + buildings) over the run
+    assert summary["joint"]["qp"]["variables"] > 0
+
+
+def test_building_loads_reach_the_grid_on_their_buses(results):
+    r, _ = results
+    assert r.building_bus.tolist() == [5, 5, 5, 9, 9, 9]
+    lp = r.grid_runs["lp"]
+    # droop-only: generation follows the load: ΣP_e ≈ fixed + buildings (+ step) to the damping share
+    misc = r.disturbances.misc_electric_power
+    building_mw = (r.runs["lp"].electric_power + misc).sum(axis=1) / 1e6
+    k = np.arange(building_mw.size) * 6 + 5  # grid point near the end of each plant minute
+    generation = lp.electrical_power[k].sum(axis=1) * 100.0
+    step = np.where(lp.time[k] >= 1500, 20.0, 0.0)
+    omega = lp.bus_omega[k]
+    # steady balance: ΣP_e = fixed + buildings + step + frequency-sensitive load change
+    fd = 0.015 / 0.01 * np.array([0, 0, 0, 0, 0.9, 0, 1.0, 0, 1.25]) * 100.0  # MW per pu frequency
+    sensitive = omega @ fd / (2 * np.pi * 60)
+    late = (lp.time[k] % 1500) > 240  # away from the step's transient
+    balance = generation - (315.0 + building_mw + step + sensitive)
+    assert np.abs(balance[late]).max() < 0.5
+
+
+def test_results_round_trip_and_cli_report_and_plot(results, tmp_path, capsys):
+    r, path = results
+    back = load_results(path)
+    assert set(back.grid_runs) == {"lp", "joint"}
+    assert np.array_equal(back.grid_runs["joint"].bus_omega, r.grid_runs["joint"].bus_omega)
+    assert np.array_equal(back.building_bus, r.building_bus)
+    assert main(["report", str(path), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["grid"]["joint"]["buses"]["5"]["max_abs_deviation_hz"] == pytest.approx(
+        summarize(r)["grid"]["joint"]["buses"]["5"]["max_abs_deviation_hz"])
+    assert main(["report", str(path)]) == 0
+    text = capsys.readouterr().out
+    assert "droop_only" in text and "joint QP" in text
+    assert main(["plot", str(path), "-o", str(tmp_path)]) == 0
+    assert (tmp_path / "grid_frequency_comparison.png").stat().st_size > 0
+    assert (tmp_path / "joint_grid_frequency_first_35min.png").is_file()
+
+
+BAD = [
+    ("[[buildings.group]]\narchetype = 'small_office'\ncount = 1\n", "buildings.group\\[2\\].bus is missing"),
+    ("[[buildings.group]]\narchetype = 'small_office'\ncount = 1\nbus = 42\n", "bus = 42 does not exist"),
+    ("[[buildings.group]]\narchetype = 'small_office'\ncount = 1\nbus = 2\n", "bus = 2 is a generator bus"),
+    ("[[disturbance]]\nbus = 11\nstep_mw = 1\n", "disturbance\\[0\\].bus = 11 does not exist"),
+    ("[[controller]]\nname = 'j2'\ntype = 'joint_mpc'\nplanner = 'nope'\n", "planner = 'nope' is not a building MPC"),
+    ("[[controller]]\nname = 'j2'\ntype = 'joint_mpc'\nweights = { comfort = -1 }\n",
+     "weights.comfort = -1 is not allowed.*non-convex"),
+    ("[[controller]]\nname = 'j2'\ntype = 'joint_mpc'\nweights = { colour = 1 }\n", "weights.colour is not a known"),
+    ("[[controller]]\nname = 'j2'\ntype = 'joint_mpc'\nhorizon_h = 3\n", "horizon_h is not allowed for type 'joint_mpc'"),
+    ("[[controller]]\nname = 'l2'\ntype = 'lp_mpc'\nwindow_steps = 2\n", "window_steps is allowed for type 'joint_mpc'"),
+]
+
+
+@pytest.mark.parametrize("extra, message", BAD)
+def test_bad_community_input_is_refused(extra, message):
+    with pytest.raises(ProblemFileError, match=message):
+        parse_problem(BASE + extra)
+
+
+def test_grid_step_must_divide_the_plant_step():
+    with pytest.raises(ProblemFileError, match="grid.step_s = 7.0 does not divide simulation.plant_step_s"):
+        parse_problem(BASE.replace('case = "case9"', 'case = "case9"\nstep_s = 7'))
+
+
+def test_grid_keys_need_a_grid():
+    no_grid = BASE.split("[grid]")[0].replace("bus = 5\n", "").replace("bus = 9\n", "")
+    with pytest.raises(ProblemFileError, match="joint_mpc' needs a \\[grid\\] table"):
+        parse_problem(no_grid + '[[controller]]\nname = "j"\ntype = "joint_mpc"\n')
+    with pytest.raises(ProblemFileError, match="bus = 5 is not allowed without a \\[grid\\]"):
+        parse_problem(BASE.split("[grid]")[0] + '[[controller]]\nname = "t"\ntype = "thermostat"\n')
