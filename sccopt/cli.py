@@ -51,6 +51,9 @@ def _parser() -> argparse.ArgumentParser:
     export.add_argument("--compiled", action="store_true", help="generate C code and compile a shared library")
     export.add_argument("--backend", default="qrqp", help="backend of the compiled solver (default: qrqp)")
     export.add_argument("--weather", help="weather file replacing the problem's")
+    export.add_argument("--scaled", action="store_true",
+                        help="joint_mpc: write the scaled QP the backends solve, with its scales (npz); the SI-unit "
+                             "joint QP is badly conditioned (docs/joint.md)")
     export.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
     return parser
 
@@ -65,7 +68,8 @@ def _export(args) -> int:
         from sccopt.ocp.export import write_problem
 
         check_output_path(args.output)
-    problem, controller = first_step_problem(sccopt.build_scenario(spec, args.weather), args.controller)
+    problem, controller = first_step_problem(sccopt.build_scenario(spec, args.weather), args.controller,
+                                             scaled=args.scaled)
     kind = "LP" if problem.is_lp else "QP"
     if args.compiled:
         from sccopt.codegen import export_compiled

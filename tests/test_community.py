@@ -120,8 +120,10 @@ BAD = [
     ("[[controller]]\nname = 'j2'\ntype = 'joint_mpc'\nweights = { comfort = -1 }\n",
      "weights.comfort = -1 is not allowed.*non-convex"),
     ("[[controller]]\nname = 'j2'\ntype = 'joint_mpc'\nweights = { colour = 1 }\n", "weights.colour is not a known"),
-    ("[[controller]]\nname = 'j2'\ntype = 'joint_mpc'\nhorizon_h = 3\n", "horizon_h is not allowed for type 'joint_mpc'"),
-    ("[[controller]]\nname = 'l2'\ntype = 'lp_mpc'\nwindow_steps = 2\n", "window_steps is allowed for type 'joint_mpc'"),
+    ("[[controller]]\nname = 'j2'\ntype = 'joint_mpc'\nhorizon_h = 3\n",
+     "horizon_h is not allowed for type 'joint_mpc'"),
+    ("[[controller]]\nname = 'l2'\ntype = 'lp_mpc'\nwindow_steps = 2\n",
+     "window_steps is allowed for type 'joint_mpc'"),
 ]
 
 
@@ -142,3 +144,45 @@ def test_grid_keys_need_a_grid():
         parse_problem(no_grid + '[[controller]]\nname = "j"\ntype = "joint_mpc"\n')
     with pytest.raises(ProblemFileError, match="bus = 5 is not allowed without a \\[grid\\]"):
         parse_problem(BASE.split("[grid]")[0] + '[[controller]]\nname = "t"\ntype = "thermostat"\n')
+
+
+def test_exported_joint_window_qp_solves_to_the_controllers_objective_with_ipopt(tmp_path):
+    """`sccopt export --controller joint --scaled`: the first window's QP as the backends see it;
+    it is the controller's window QP; Ipopt and Clarabel on it agree to 1e-4 relative, and its
+    equality rows (dynamics, couplings) hold at the solution."""
+    from sccopt.backends import solve_problem
+    from sccopt.ocp.export import read_npz
+    from sccopt.scenario import community
+    from sccopt.scenario.runner import prepare_run
+
+    problem_file = tmp_path / "community.toml"
+    problem_file.write_text(BASE)
+    out = tmp_path / "joint.npz"
+    assert main(["export", str(problem_file), "--controller", "joint", "--scaled", "-o", str(out)]) == 0
+    qp = read_npz(out)
+    assert not qp.is_lp and qp.column_scale is not None
+    scenario = sccopt.build_scenario(parse_problem(BASE))
+    setup = prepare_run(scenario, progress=False)
+    config = next(c for c in scenario.spec.controllers if c["name"] == "joint")
+    in_process, _ = community.joint_first_window_problem(scenario, setup, config, scaled=True)
+    ipopt = solve_problem(qp, "ipopt")
+    clarabel = solve_problem(qp, "clarabel")
+    assert ipopt.ok and clarabel.ok
+    si = lambda r: r.objective / qp.objective_scale  # noqa: E731
+    assert abs(si(ipopt) - si(clarabel)) <= 1e-4 * abs(si(clarabel))
+    # the file is the controller's window QP (same data as built in process)
+    assert np.allclose(in_process.q, qp.q) and np.array_equal(in_process.u, qp.u)
+    assert (in_process.A != qp.A).nnz == 0
+    y = np.asarray(clarabel.y)
+    rows = qp.A @ y
+    eq = np.isfinite(qp.l) & (qp.l == qp.u)
+    assert eq.sum() > 0
+    assert np.abs(rows[eq] - qp.u[eq]).max() <= 1e-6 * max(1.0, np.abs(qp.u[eq]).max())
+
+
+def test_mps_cannot_carry_a_scaled_problem(tmp_path):
+    problem_file = tmp_path / "community.toml"
+    problem_file.write_text(BASE)
+    assert main(["export", str(problem_file), "--controller", "joint", "--scaled", "-o", str(tmp_path / "x.mps")]) == 2
+    assert not (tmp_path / "x.mps").exists()
+    assert main(["export", str(problem_file), "--controller", "lp", "--scaled", "-o", str(tmp_path / "x.npz")]) == 2

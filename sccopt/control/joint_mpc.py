@@ -146,6 +146,14 @@ class JointMPC:
                 "fixed_load": to_points(np.asarray(fixed_load, dtype=float)), "misc_load": to_points(misc_pu),
                 "previous_power": np.asarray(previous_power, dtype=float)}
 
+    def window_problem(self, measurement: Measurement, grid_state: np.ndarray, previous_power: np.ndarray,
+                       fixed_load: np.ndarray, scaled: bool = False):
+        """The window's canonical sparse QP at ``measurement`` (for export; arguments as :meth:`values`):
+        in SI units, or ``scaled`` as the backends see it (with its column and objective scales)."""
+        t = self.solver.transcription
+        p = t.parameter_vector(self.values(measurement, grid_state, previous_power, fixed_load))
+        return t.sparse_problem(p, scaled=scaled)
+
     def decide(self, measurement: Measurement, grid_state: np.ndarray, previous_power: np.ndarray,
                fixed_load: np.ndarray) -> JointDecision:
         """Solve the window's QP; the first building step's cooling and its fast steps' power references."""

@@ -33,6 +33,9 @@ class SparseProblem:
     lb, ub : (n,) variable bounds
     offset : constant objective term (so that the objective equals the model's)
     variable_names, row_names : optional labels (blocks of the OCP), for export and debugging
+    column_scale, objective_scale : for a scaled problem (``Transcription.sparse_problem(scaled=True)``)
+        the SI decision vector is ``column_scale * y`` and the SI objective ``objective /
+        objective_scale``; ``None`` and 1 for a problem in SI units
     """
 
     P: sp.csc_array
@@ -45,6 +48,8 @@ class SparseProblem:
     offset: float = 0.0
     variable_names: tuple[str, ...] = field(default=(), compare=False)
     row_names: tuple[str, ...] = field(default=(), compare=False)
+    column_scale: np.ndarray | None = field(default=None, compare=False)
+    objective_scale: float = field(default=1.0, compare=False)
 
     def __post_init__(self) -> None:
         n = self.q.shape[0]

@@ -25,6 +25,9 @@ def write_problem(problem: SparseProblem, path: str | Path, fmt: str | None = No
     fmt = fmt or path.suffix.lstrip(".").lower()
     if fmt not in FORMATS:
         raise SccoptInputError(f"export format = {fmt!r} is not known; allowed: {', '.join(FORMATS)}")
+    if fmt == "mps" and problem.column_scale is not None:
+        raise SccoptInputError("export format = 'mps' cannot carry the scaling of a scaled problem; "
+                               "'npz' is required (or export in SI units)")
     writer = _write_npz if fmt == "npz" else _write_mps
     # the temporary keeps the format's suffix: HiGHS picks the file format from it
     return write_atomically(path, lambda temporary: writer(problem, temporary), suffix=f".{fmt}")
@@ -42,6 +45,9 @@ def _write_npz(problem: SparseProblem, path: Path) -> None:
         "variable_names": np.array(problem.variable_names, dtype=str),
         "row_names": np.array(problem.row_names, dtype=str),
     }
+    if problem.column_scale is not None:
+        arrays["column_scale"] = problem.column_scale
+        arrays["objective_scale"] = np.array(problem.objective_scale)
     with open(path, "wb") as f:
         np.savez_compressed(f, **arrays)
 
@@ -53,8 +59,11 @@ def read_npz(path: str | Path) -> SparseProblem:
             raise SccoptInputError(f"{path}: format {str(d['format'])!r} is not {NPZ_FORMAT!r}")
         P = sp.csc_array((d["P_data"], d["P_indices"], d["P_indptr"]), shape=tuple(d["P_shape"]))
         A = sp.csc_array((d["A_data"], d["A_indices"], d["A_indptr"]), shape=tuple(d["A_shape"]))
+        scaled = "column_scale" in d
         return SparseProblem(P, d["q"], A, d["l"], d["u"], d["lb"], d["ub"], float(d["offset"]),
-                             tuple(d["variable_names"].tolist()), tuple(d["row_names"].tolist()))
+                             tuple(d["variable_names"].tolist()), tuple(d["row_names"].tolist()),
+                             column_scale=d["column_scale"] if scaled else None,
+                             objective_scale=float(d["objective_scale"]) if scaled else 1.0)
 
 
 def highs_lp(problem: SparseProblem):

@@ -280,7 +280,9 @@ class Transcription:
         v = self.vectors(p, scaled=scaled)
         P, A = (self.P_scaled, self.A_scaled) if scaled else (self.P, self.A)
         return SparseProblem(P, v["q"], A, v["l"], v["u"], v["lb"], v["ub"], v["offset"],
-                             variable_names=self.variable_names(), row_names=self.row_names())
+                             variable_names=self.variable_names(), row_names=self.row_names(),
+                             column_scale=np.asarray(self.column_scale, dtype=float).copy() if scaled else None,
+                             objective_scale=float(self.objective_scale) if scaled else 1.0)
 
     def unscale(self, y_scaled: np.ndarray) -> np.ndarray:
         """SI values of the decision vector from the backend's scaled solution."""

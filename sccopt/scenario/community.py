@@ -59,3 +59,23 @@ def make_joint_controller(config: dict, spec: ProblemSpec) -> JointMPC:
         backend_options=dict(given("backend_options", {})),
         planner=planner,
     )
+
+
+def joint_first_window_problem(scenario, setup, config: dict, scaled: bool = False):
+    """The canonical sparse QP (SI units) of a joint MPC's first window, and the controller."""
+    from sccopt.control.base import Measurement
+    from sccopt.sim.joint_loop import fixed_load_of, initial_grid
+
+    spec = scenario.spec
+    grid_model = grid_model_of(spec)
+    plant = grid_plant_of(spec, grid_model)
+    forecaster = setup.forecaster(scenario.plant_step)
+    controller = make_joint_controller(config, spec)
+    controller.reset(scenario.cluster, grid_model, forecaster, scenario.plant_step)
+    x0, dispatch = initial_grid(plant, forecaster)
+    fixed = fixed_load_of(plant).intervals(0.0, controller.grid.fast.n, controller.fast_step)
+    state = setup.initial_state
+    measurement = Measurement(0.0, state[:, 1].copy(), state[:, 0].copy())
+    problem = controller.window_problem(measurement, x0[: grid_model.model.n_x], dispatch, fixed, scaled)
+    controller.close()
+    return problem, controller

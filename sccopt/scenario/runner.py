@@ -192,16 +192,18 @@ def prepare_run(scenario: Scenario, progress: bool | None = None) -> RunSetup:
                     agents, main)
 
 
-def first_step_problem(scenario: Scenario, controller_name: str | None = None) -> tuple[SparseProblem, Controller]:
+def first_step_problem(scenario: Scenario, controller_name: str | None = None,
+                       scaled: bool = False) -> tuple[SparseProblem, Controller]:
     """The canonical LP/QP (SI units) of an MPC controller's first step, after the warm-up.
 
     ``controller_name`` picks the controller; default: the first MPC controller of the problem.
+    ``scaled`` (joint_mpc only): the scaled QP the backends solve, with its scales.
     """
     mpc = [c for c in scenario.spec.controllers if c["type"] != "thermostat"]
     names = [c["name"] for c in mpc]
     if not mpc:
         raise ProblemFileError("the problem has no MPC controller to export (types lp_mpc, quadratic_mpc, "
-                               "occupancy_lp_mpc)")
+                               "occupancy_lp_mpc, joint_mpc)")
     if controller_name is None:
         config = mpc[0]
     elif controller_name in names:
@@ -210,6 +212,15 @@ def first_step_problem(scenario: Scenario, controller_name: str | None = None) -
         raise ProblemFileError(f"controller = {controller_name!r} is not an MPC controller of the problem; "
                                f"allowed: {', '.join(names)}")
     setup = prepare_run(scenario, progress=False)
+    if config["type"] == "joint_mpc":
+        from sccopt.scenario.community import joint_first_window_problem
+
+        return joint_first_window_problem(scenario, setup, config, scaled)
+    if scaled:
+        from sccopt.errors import SccoptInputError
+
+        raise SccoptInputError(f"--scaled is not available for controller {config['name']!r} of type "
+                               f"{config['type']!r}; allowed for: joint_mpc (building MPCs export well in SI units)")
     controller = make_controller(config, scenario.spec.occupancy["threshold"])
     controller.reset(ControlContext(scenario.cluster, scenario.plant_step, setup.forecaster(scenario.plant_step)))
     state = setup.initial_state

@@ -67,6 +67,15 @@ def _check_steps(plant_step: float, step: float, fast_step: float) -> tuple[int,
     return int(round(per_slow)), int(round(per_plant))
 
 
+def initial_grid(grid_plant: GridPlant, forecaster: Forecaster) -> tuple[np.ndarray, np.ndarray]:
+    """The grid's start: the DC power-flow equilibrium of the fixed loads plus the buildings' forecast
+    miscellaneous load at t = 0 (HVAC off); returns ``(plant state, dispatch pu)``."""
+    gm = grid_plant.grid_model
+    misc_to_pu = gm.building_incidence / (grid_plant.network.base_mva * 1e6)
+    misc0 = forecaster.window(0.0, 1, forecaster.plant_step).misc_electric_power[0]
+    return grid_plant.equilibrium(misc_to_pu @ misc0)
+
+
 def simulate_joint(plant: BuildingPlant, grid_plant: GridPlant, forecaster: Forecaster, controller: JointMPC,
                    initial_state: np.ndarray, n_steps: int, *, load_steps: tuple[LoadStep, ...] = (),
                    progress: bool | None = None) -> tuple[ControllerRun, GridResults]:
@@ -87,8 +96,7 @@ def simulate_joint(plant: BuildingPlant, grid_plant: GridPlant, forecaster: Fore
     fixed = fixed_load_of(grid_plant, load_steps)
     misc_to_pu = gm.building_incidence / (grid_plant.network.base_mva * 1e6)
     hvac_to_pu = misc_to_pu / np.asarray(cluster.cop)[None, :]
-    misc0 = forecaster.window(0.0, 1, plant.step).misc_electric_power[0]
-    x0, dispatch = grid_plant.equilibrium(misc_to_pu @ misc0)
+    x0, dispatch = initial_grid(grid_plant, forecaster)
     grid_plant.start(x0)
     n = cluster.n_buildings
     state = np.array(initial_state, dtype=float).reshape(n, 2)
