@@ -30,17 +30,17 @@ def plot_grid_run(name: str, grid: GridResults, directory: Path) -> list[Path]:
     return [
         plots.plot_bus_angles(grid.time[first] / 60.0, grid.bus_angle[first], grid.coi_angle[first], buses,
                               directory / f"{name}_grid_angles_first_{FIRST_MINUTES:g}min.png",
-                              title=f"{name}: bus angles, first {FIRST_MINUTES:g} min (time in min)"),
+                              title=f"{name}: bus angles, first {FIRST_MINUTES:g} min", xlabel="time (min)"),
         plots.plot_generator_power(hours, grid.mechanical_power, grid.electrical_power, gens,
                                    directory / f"{name}_grid_generator_power.png",
-                                   title=f"{name}: generator power (time in h)"),
+                                   title=f"{name}: generator power", xlabel="time (h)"),
         plots.plot_bus_frequency(hours, grid.bus_frequency_hz, buses, directory / f"{name}_grid_frequency.png",
                                  coi_hz=coi_hz, nominal_hz=grid.frequency_hz,
-                                 title=f"{name}: bus frequencies (time in h)"),
+                                 title=f"{name}: bus frequencies", xlabel="time (h)"),
         plots.plot_bus_frequency(grid.time[first] / 60.0, grid.bus_frequency_hz[first], buses,
                                  directory / f"{name}_grid_frequency_first_{FIRST_MINUTES:g}min.png",
                                  coi_hz=coi_hz[first], nominal_hz=grid.frequency_hz,
-                                 title=f"{name}: bus frequencies, first {FIRST_MINUTES:g} min (time in min)"),
+                                 title=f"{name}: bus frequencies, first {FIRST_MINUTES:g} min", xlabel="time (min)"),
     ]
 
 

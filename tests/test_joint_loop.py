@@ -137,3 +137,21 @@ def test_bad_joint_settings_are_refused():
         JointMPC("j", window_steps=0)
     with pytest.raises(SccoptInputError, match="planner"):
         JointMPC("j", planner=BuildingMPC("p", step=600.0, horizon=7200.0))
+
+
+def test_a_users_cost_replaces_the_generator_cost(setting):
+    """With the generator-cost weight 0 and a user's term that prices generator 1 only, the joint MPC
+    moves the dispatch off generator 1 (within its limits) while the frequencies stay in the band."""
+    import casadi as ca
+
+    from sccopt.control.joint_problem import JointWeights
+
+    def expensive_first_generator(problem):
+        problem.ocp.add_cost(10.0 * ca.sumsqr(problem.mechanical_power[0, :] * 100.0), "user_gen1")
+
+    _, base, _ = _run(setting, 3)
+    _, user, _ = _run(setting, 3, weights=JointWeights(generator_cost=0.0), extra_cost=expensive_first_generator)
+    late = base.time > 600
+    assert user.mechanical_power[late, 0].mean() < base.mechanical_power[late, 0].mean() - 0.3  # pu
+    assert user.mechanical_power[late, 0].min() >= 0.1 - 1e-6  # generator 1's pmin, 10 MW
+    assert _deviation_hz(user)[late].max() < 0.05

@@ -58,6 +58,10 @@ class JointMPC:
     backend, backend_options : QP backend (name or solver profile) and its options
     planner : building MPC of the upper level, or None (the QP then sees the schedule's bounds and
         tracks nothing)
+    extra_cost : optional ``f(problem: JointProblem) -> None`` called once after the QP is declared and
+        before it is transcribed: add your own terms with ``problem.ocp.add_cost(expr)`` (CasADi
+        expressions of ``problem.zone``, ``problem.cooling``, ``problem.mechanical_power``, ...); with
+        every weight 0 it replaces the whole cost (it must stay convex quadratic)
     """
 
     name: str
@@ -71,6 +75,7 @@ class JointMPC:
     backend: str = DEFAULT_JOINT_BACKEND
     backend_options: dict = field(default_factory=dict)
     planner: object | None = None
+    extra_cost: object | None = None
     diagnostics: dict[str, list] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -98,6 +103,8 @@ class JointMPC:
         self.problem = joint_problem(cluster, grid_model, self.grid, weights=self.weights,
                                      frequency_band_hz=self.frequency_band_hz,
                                      ramp_limit_mw_per_min=self.ramp_limit_mw_per_min, bdf_order=self.bdf_order)
+        if self.extra_cost is not None:
+            self.extra_cost(self.problem)
         self.solver = self.problem.ocp.solver(self.backend, **self.backend_options)
         self.build_time = wallclock.perf_counter() - started
         net = grid_model.network

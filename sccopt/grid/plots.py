@@ -23,12 +23,12 @@ def _save(fig: plt.Figure, path: Path) -> Path:
 
 
 def plot_bus_angles(time: np.ndarray, angle: np.ndarray, reference: np.ndarray, labels: list[str],
-                    path: str | Path, title: str = "Bus angles") -> Path:
+                    path: str | Path, title: str = "Bus angles", xlabel: str = "time (s)") -> Path:
     """(K, n) bus angles minus the (K,) reference angle, rad, against time, s."""
     fig, ax = plt.subplots(figsize=(7, 4))
     for j, label in enumerate(labels):
         ax.plot(time, angle[:, j] - reference, label=label)
-    ax.set_xlabel("time (s)")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("angle relative to centre of inertia (rad)")
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
@@ -37,13 +37,13 @@ def plot_bus_angles(time: np.ndarray, angle: np.ndarray, reference: np.ndarray, 
 
 
 def plot_generator_power(time: np.ndarray, mechanical: np.ndarray, electrical: np.ndarray, labels: list[str],
-                         path: str | Path, title: str = "Generator power") -> Path:
+                         path: str | Path, title: str = "Generator power", xlabel: str = "time (s)") -> Path:
     """(K, G) mechanical (dashed) and electrical (solid) generator power, pu, against time, s."""
     fig, ax = plt.subplots(figsize=(7, 4))
     for j, label in enumerate(labels):
         line, = ax.plot(time, electrical[:, j], label=f"{label} electrical")
         ax.plot(time, mechanical[:, j], "--", color=line.get_color(), label=f"{label} mechanical")
-    ax.set_xlabel("time (s)")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("power (pu on system base)")
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
@@ -53,7 +53,7 @@ def plot_generator_power(time: np.ndarray, mechanical: np.ndarray, electrical: n
 
 def plot_bus_frequency(time: np.ndarray, frequency_hz: np.ndarray, labels: list[str], path: str | Path,
                        coi_hz: np.ndarray | None = None, nominal_hz: float = 60.0,
-                       title: str = "Bus frequencies") -> Path:
+                       title: str = "Bus frequencies", xlabel: str = "time (s)") -> Path:
     """(K, n) bus frequencies, Hz, against time, s (and the centre of inertia, black)."""
     fig, ax = plt.subplots(figsize=(7, 4))
     for j, label in enumerate(labels):
@@ -61,7 +61,7 @@ def plot_bus_frequency(time: np.ndarray, frequency_hz: np.ndarray, labels: list[
     if coi_hz is not None:
         ax.plot(time, coi_hz, "k", linewidth=2, label="centre of inertia")
     ax.axhline(nominal_hz, color="grey", linestyle=":", linewidth=1)
-    ax.set_xlabel("time (s)")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("frequency (Hz)")
     ax.ticklabel_format(axis="y", useOffset=False)
     ax.set_title(title)
