@@ -18,9 +18,12 @@ from sccopt.results import Results, load_results, write_results  # noqa: E402
 from sccopt.scenario import build_scenario, load_problem, run_scenario  # noqa: E402
 
 
-def run(spec, weather_file=None, progress=None) -> Results:
-    """Build the scenario of a :class:`~sccopt.scenario.ProblemSpec` and run every controller."""
-    return run_scenario(build_scenario(spec, weather_file), progress=progress)
+def run(spec, weather_file=None, progress=None, scheduler=None) -> Results:
+    """Build the scenario of a :class:`~sccopt.scenario.ProblemSpec` and run every controller.
+
+    ``scheduler``: a Dask scheduler address for joint MPCs coordinated by ADMM (replaces the file's).
+    """
+    return run_scenario(build_scenario(spec, weather_file), progress=progress, scheduler=scheduler)
 
 
 __all__ = [

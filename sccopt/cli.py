@@ -27,6 +27,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("-o", "--output", help="results file (default: NAME.h5 in the current directory)")
     run.add_argument("--weather", help="weather file (EPW, TMY3 .csv, TMY2 .tm2) replacing the problem's")
     run.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    run.add_argument("--scheduler", help="Dask scheduler address (tcp://host:port) for joint MPCs coordinated by "
+                                         "ADMM; replaces the problem file's scheduler")
     run.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
 
     report = sub.add_parser("report", help="print per-controller, per-day figures of a results file",
@@ -132,7 +134,8 @@ def _run(args) -> int:
         return _run_grid(args)
     spec = sccopt.load_problem(args.problem)
     output = check_output_path(args.output or f"{spec.name}.h5")
-    results = sccopt.run(spec, weather_file=args.weather, progress=False if args.quiet else None)
+    results = sccopt.run(spec, weather_file=args.weather, progress=False if args.quiet else None,
+                         scheduler=args.scheduler)
     sccopt.write_results(output, results)
     if not args.quiet:
         from sccopt.report import format_summary, summarize

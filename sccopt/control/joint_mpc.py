@@ -30,6 +30,7 @@ from sccopt.sim.forecast import Forecaster
 
 #: Default backend of the joint QP (see docs/joint.md for the measured comparison).
 DEFAULT_JOINT_BACKEND = "clarabel"
+COORDINATIONS = ("central", "admm")
 
 
 @dataclass
@@ -61,7 +62,13 @@ class JointMPC:
     extra_cost : optional ``f(problem: JointProblem) -> None`` called once after the QP is declared and
         before it is transcribed: add your own terms with ``problem.ocp.add_cost(expr)`` (CasADi
         expressions of ``problem.zone``, ``problem.cooling``, ``problem.mechanical_power``, ...); with
-        every weight 0 it replaces the whole cost (it must stay convex quadratic)
+        every weight 0 it replaces the whole cost (it must stay convex quadratic); central only
+    coordination : ``"central"`` (one QP on this machine) or ``"admm"`` (blocks of buildings solve their
+        own parts, the grid operator's part runs here, :class:`sccopt.distributed.DistributedJointMPC`)
+    admm : :class:`sccopt.distributed.AdmmSettings` fields (``rho``, ``max_iterations``, tolerances,
+        ``fallback`` ...); scheduler : where the blocks run (None: a local Dask cluster, one worker per
+        core; ``"serial"``; an address ``"tcp://host:port"``); dask_workers : local workers (None: per core);
+        block_size : buildings per block at most (each block on one bus)
     """
 
     name: str
@@ -76,6 +83,11 @@ class JointMPC:
     backend_options: dict = field(default_factory=dict)
     planner: object | None = None
     extra_cost: object | None = None
+    coordination: str = "central"
+    admm: dict = field(default_factory=dict)
+    scheduler: object | None = None
+    dask_workers: int | None = None
+    block_size: int = 100
     diagnostics: dict[str, list] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -86,6 +98,11 @@ class JointMPC:
         if self.fast_step <= 0 or abs(ratio - round(ratio)) > 1e-9:
             raise SccoptInputError(f"controller {self.name!r}: grid step {self.fast_step!r} s does not divide the "
                                    f"building step {self.step} s; a divisor of it is required")
+        if self.coordination not in COORDINATIONS:
+            raise SccoptInputError(f"controller {self.name!r}: coordination = {self.coordination!r} is not known; "
+                                   f"allowed: {', '.join(COORDINATIONS)}")
+        if self.coordination == "admm" and self.extra_cost is not None:
+            raise SccoptInputError(f"controller {self.name!r}: extra_cost is allowed with coordination 'central' only")
         if self.planner is not None and abs(self.planner.step - self.step) > 1e-9:
             raise SccoptInputError(f"controller {self.name!r}: planner {self.planner.name!r} step = "
                                    f"{self.planner.step} s; the joint MPC's building step {self.step} s is required")
@@ -100,13 +117,26 @@ class JointMPC:
         self.plant_step = float(plant_step)
         self.grid = MultiRateGrid.from_steps(self.step, self.fast_step, self.window_steps)
         started = wallclock.perf_counter()
-        self.problem = joint_problem(cluster, grid_model, self.grid, weights=self.weights,
-                                     frequency_band_hz=self.frequency_band_hz,
-                                     ramp_limit_mw_per_min=self.ramp_limit_mw_per_min, bdf_order=self.bdf_order)
-        if self.extra_cost is not None:
-            self.extra_cost(self.problem)
-        self.solver = self.problem.ocp.solver(self.backend, **self.backend_options)
+        options = {"weights": self.weights, "frequency_band_hz": self.frequency_band_hz,
+                   "ramp_limit_mw_per_min": self.ramp_limit_mw_per_min, "bdf_order": self.bdf_order}
+        self._admm, self._last_admm = None, None
+        if self.coordination == "admm":
+            from sccopt.distributed import AdmmSettings, DistributedJointMPC
+
+            self._admm = DistributedJointMPC(cluster, grid_model, self.grid, **options, block_size=self.block_size,
+                                             settings=AdmmSettings(**self.admm), scheduler=self.scheduler,
+                                             n_workers=self.dask_workers, backend=self.backend)
+        else:
+            self.problem = joint_problem(cluster, grid_model, self.grid, **options)
+            if self.extra_cost is not None:
+                self.extra_cost(self.problem)
+            self.solver = self.problem.ocp.solver(self.backend, **self.backend_options)
         self.build_time = wallclock.perf_counter() - started
+        if self._admm is not None:
+            self._qp_size = {"admm_blocks": int(self._admm.partition.n_blocks)}
+        else:
+            tr = self.solver.transcription
+            self._qp_size = {"variables": int(tr.n_variables), "rows": int(tr.n_rows), "nonzeros": int(tr.A.nnz)}
         net = grid_model.network
         self._misc_to_pu = grid_model.building_incidence / (net.base_mva * 1e6)
         self._cooling = np.zeros(cluster.n_buildings)
@@ -115,9 +145,8 @@ class JointMPC:
 
     @property
     def qp_size(self) -> dict[str, int]:
-        """Variables, constraint rows and nonzeros of the joint QP."""
-        tr = self.solver.transcription
-        return {"variables": int(tr.n_variables), "rows": int(tr.n_rows), "nonzeros": int(tr.A.nnz)}
+        """Variables, constraint rows and nonzeros of the joint QP (central), or the ADMM blocks."""
+        return dict(self._qp_size)
 
     # --- one window --------------------------------------------------------------------------------
 
@@ -166,6 +195,8 @@ class JointMPC:
         """Solve the window's QP; the first building step's cooling and its fast steps' power references."""
         started = wallclock.perf_counter()
         values = self.values(measurement, grid_state, previous_power, fixed_load)
+        if self._admm is not None:
+            return self._decide_admm(values, previous_power, started)
         solution = self.solver.solve(values)
         n_fast = self.grid.fast_per_slow
         capacity = np.asarray(self.cluster.cooling_capacity)
@@ -183,12 +214,33 @@ class JointMPC:
                     window_time=wallclock.perf_counter() - started)
         return JointDecision(cooling, power, solution.ok)
 
+    def _decide_admm(self, values: dict, previous_power: np.ndarray, started: float) -> JointDecision:
+        """One window by ADMM; its configured fallback (if any) is recorded, never hidden."""
+        result = self._admm.solve(values, warm_start=self._last_admm)
+        self._last_admm = result
+        capacity = np.asarray(self.cluster.cooling_capacity)
+        cooling = np.clip(result.cooling[:, 0], 0.0, capacity)
+        power = result.mechanical_power[:, : self.grid.fast_per_slow]
+        r = result.primal_residuals
+        self.record(status="optimal" if result.converged else result.status, backend_status=result.status,
+                    iterations=result.iterations, solve_time=result.timings["total"],
+                    backend_time=result.timings.get("blocks", 0.0) + result.timings.get("grid", 0.0),
+                    objective=result.objective, fallback=int(not result.converged),
+                    window_time=wallclock.perf_counter() - started,
+                    primal_residual=float(r[-1]) if r.size else float("nan"),
+                    dual_residual=float(result.dual_residuals[-1]) if r.size else float("nan"),
+                    admm_fallback=result.fallback or "")
+        return JointDecision(cooling, power, result.converged)
+
     def record(self, **values: float) -> None:
         """Append one value per name to the per-window diagnostics."""
         for key, value in values.items():
             self.diagnostics.setdefault(key, []).append(value)
 
     def close(self) -> None:
-        """Release the planner's resources."""
+        """Release the planner's resources and any Dask cluster started for ADMM."""
         if self.planner is not None:
             self.planner.close()
+        if getattr(self, "_admm", None) is not None:
+            self._admm.close()
+            self._admm = None

@@ -33,8 +33,11 @@ def load_steps_of(spec: ProblemSpec) -> tuple[LoadStep, ...]:
     return tuple(LoadStep(bus=d["bus"], step_mw=d["step_mw"], time_s=d["time_s"]) for d in spec.disturbances)
 
 
-def make_joint_controller(config: dict, spec: ProblemSpec) -> JointMPC:
-    """A :class:`JointMPC` from its ``[[controller]]`` table; its planner from the table it names."""
+def make_joint_controller(config: dict, spec: ProblemSpec, scheduler: str | None = None) -> JointMPC:
+    """A :class:`JointMPC` from its ``[[controller]]`` table; its planner from the table it names.
+
+    ``scheduler`` (the CLI's ``--scheduler``) replaces the table's ``scheduler`` for ADMM.
+    """
     from sccopt.scenario.runner import make_controller
 
     planner = None
@@ -58,6 +61,11 @@ def make_joint_controller(config: dict, spec: ProblemSpec) -> JointMPC:
         backend=given("backend", DEFAULT_JOINT_BACKEND),
         backend_options=dict(given("backend_options", {})),
         planner=planner,
+        coordination=given("coordination", "central"),
+        admm={k: tuple(v) if isinstance(v, list) else v for k, v in given("admm", {}).items()},
+        scheduler=scheduler if scheduler is not None else config["scheduler"],
+        dask_workers=config["dask_workers"],
+        block_size=given("block_size", 100),
     )
 
 

@@ -22,7 +22,8 @@ DEFAULT_PROBLEM = "default.toml"
 CONTROLLER_TYPES = ("thermostat", "lp_mpc", "quadratic_mpc", "occupancy_lp_mpc", "joint_mpc")
 BUILDING_MPC_TYPES = ("lp_mpc", "quadratic_mpc", "occupancy_lp_mpc")
 MPC_KEYS = ("horizon_h", "gamma", "backend", "backend_options", "fallback_weight", "lookahead_h", "workers")
-JOINT_KEYS = ("window_steps", "planner", "weights", "frequency_band_hz", "ramp_limit_mw_per_min")
+JOINT_KEYS = ("window_steps", "planner", "weights", "frequency_band_hz", "ramp_limit_mw_per_min", "coordination",
+              "admm", "scheduler", "dask_workers", "block_size")
 #: keys of a joint_mpc controller that belong to building MPCs only (its planner carries them)
 NOT_JOINT = ("horizon_h", "gamma", "fallback_weight", "lookahead_h", "workers")
 
@@ -167,6 +168,19 @@ SECTIONS: dict[str, dict[str, Key]] = {
                                  doc="joint_mpc: soft band of every bus frequency, Hz (default 0.05)"),
         "ramp_limit_mw_per_min": Key("float", default=None, positive=True,
                                      doc="joint_mpc: generator ramp limit, MW/min (default none)"),
+        "coordination": Key("str", default=None, choices=("central", "admm"),
+                            doc="joint_mpc: one central QP, or ADMM over blocks of buildings on Dask "
+                                "(docs/distributed.md); default central"),
+        "admm": Key("table", default=None,
+                    doc="joint_mpc with admm: AdmmSettings fields (rho, max_iterations, abs_tolerance, rel_tolerance, "
+                        "adaptive, fallback = last_iterate | central | raise, ...)"),
+        "scheduler": Key("str", default=None,
+                         doc="joint_mpc with admm: Dask scheduler address 'tcp://host:port', or 'serial' (no Dask); "
+                             "default a local cluster; the CLI's --scheduler overrides it"),
+        "dask_workers": Key("int", default=None, low=1, high=1024,
+                            doc="joint_mpc with admm: workers of the local cluster (default one per core)"),
+        "block_size": Key("int", default=None, low=1, high=100_000,
+                          doc="joint_mpc with admm: buildings per block at most (default 100; a block is on one bus)"),
         "fallback_weight": Key("float", default=None, positive=True,
                                doc="penalty of the soft comfort bounds used when a step is infeasible, "
                                    "kWh per K per step and building (default 1000)"),
@@ -337,6 +351,25 @@ def _check_community(grid: dict | None, groups: list[dict], controllers: list[di
             allowed_planners = [n for n, cc in names.items() if cc["type"] in BUILDING_MPC_TYPES]
             raise ProblemFileError(f"controller[{i}].planner = {planner!r} is not a building MPC controller of this "
                                    f"file; allowed: {', '.join(allowed_planners) or '(none defined)'}")
+        if c["coordination"] != "admm":
+            given = [k for k in ("admm", "scheduler", "dask_workers", "block_size") if c[k] is not None]
+            if given:
+                raise ProblemFileError(f"controller[{i}].{given[0]} is allowed with coordination = 'admm' only")
+        elif c["admm"] is not None:
+            from dataclasses import fields as dc_fields
+
+            from sccopt.distributed.admm import AdmmSettings
+            from sccopt.errors import SccoptInputError
+
+            known = [f.name for f in dc_fields(AdmmSettings)]
+            unknown = [k for k in c["admm"] if k not in known]
+            if unknown:
+                raise ProblemFileError(f"controller[{i}].admm.{unknown[0]} is not a known ADMM setting; allowed: "
+                                       f"{', '.join(known)}")
+            try:
+                AdmmSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in c["admm"].items()})
+            except SccoptInputError as error:
+                raise ProblemFileError(f"controller[{i}].admm: {error}") from None
         if c["weights"] is not None:
             from dataclasses import fields as dc_fields
 

@@ -227,8 +227,11 @@ def first_step_problem(scenario: Scenario, controller_name: str | None = None,
     return controller.first_step_problem(Measurement(0.0, state[:, 1].copy(), state[:, 0].copy())), controller
 
 
-def run_scenario(scenario: Scenario, progress: bool | None = None) -> Results:
-    """Spin up with the thermostat, then run every controller from the same initial state."""
+def run_scenario(scenario: Scenario, progress: bool | None = None, scheduler: str | None = None) -> Results:
+    """Spin up with the thermostat, then run every controller from the same initial state.
+
+    ``scheduler`` replaces the Dask scheduler of joint MPCs coordinated by ADMM.
+    """
     spec, step = scenario.spec, scenario.plant_step
     setup = prepare_run(scenario, progress)
     cluster = scenario.cluster
@@ -242,7 +245,7 @@ def run_scenario(scenario: Scenario, progress: bool | None = None) -> Results:
         load_steps = community.load_steps_of(spec)
     for config in spec.controllers:
         if config["type"] == "joint_mpc":
-            controller = community.make_joint_controller(config, spec)
+            controller = community.make_joint_controller(config, spec, scheduler)
             runs[controller.name], grid_runs[controller.name] = simulate_joint(
                 plant, community.grid_plant_of(spec, grid_model), setup.forecaster(step), controller,
                 setup.initial_state, scenario.n_steps, load_steps=load_steps, progress=progress)
