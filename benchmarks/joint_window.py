@@ -1,11 +1,15 @@
 """Benchmark: the joint building–grid QP of one window (Eq. 10) for communities on case9.
 
-For each community size: build time (declare + transcribe), the first solve and a warm re-solve
-with a new initial state through sccopt (Clarabel by default), and the same through a bare solver
-object on the exported scaled matrices (clarabel.DefaultSolver) measured in the same run, with the
-growth exponent of solve time against the number of buildings. Usage::
+For each community size: build time (declare + transcribe), then OSQP through sccopt (the
+profile ``osqp_joint`` unless ``--osqp`` names another): the first (cold) solve and warm
+re-solves with a new initial zone temperature each, against a bare persistent ``osqp.OSQP``
+object on the same exported scaled matrices with the same settings (set up once; per re-solve
+``update(q, l, u)`` and ``solve``), measured in the same run. Clarabel through sccopt is solved on
+the same parameters for comparison and as the objective reference. Prints the growth exponent of
+the re-solve times against the number of buildings and whether the issue's targets are met.
+Usage::
 
-    python benchmarks/joint_window.py [--buildings 300 1000 2500] [--slow-steps 12] [--backend clarabel]
+    python benchmarks/joint_window.py [--buildings 300 1000 2500] [--slow-steps 12] [--resolves 3]
 """
 
 from __future__ import annotations
@@ -14,67 +18,120 @@ import argparse
 import time
 
 import numpy as np
+import scipy.sparse as sp
 
+from sccopt.backends.osqp_backend import OsqpBackend, _csc32
+from sccopt.backends.profiles import load_profile
 from sccopt.buildings.population import generate_population
-from sccopt.control.joint_problem import joint_problem
+from sccopt.control.joint_problem import DEFAULT_BACKEND, joint_problem
 from sccopt.grid import case9, swing_model
 from sccopt.ocp.grid import MultiRateGrid
 
+TARGET_S, TARGET_RATIO = 0.15, 1.5  # the issue's targets for 300 buildings and a 1-h window
 
-def bare_clarabel(problem) -> float:
-    """Seconds of a bare Clarabel solve of a SparseProblem (its own cones, no sccopt in the loop)."""
-    import clarabel
-    import scipy.sparse as sp
 
-    A = sp.vstack([problem.A, sp.identity(problem.n_variables)], format="csc")
-    lo, hi = np.concatenate([problem.l, problem.lb]), np.concatenate([problem.u, problem.ub])
-    eq = np.isfinite(lo) & (lo == hi)
-    up, down = ~eq & np.isfinite(hi), ~eq & np.isfinite(lo)
-    rows = sp.vstack([A[eq], A[up], -A[down]], format="csc")
-    b = np.concatenate([hi[eq], hi[up], -lo[down]])
-    cones = [clarabel.ZeroConeT(int(eq.sum())), clarabel.NonnegativeConeT(int(up.sum() + down.sum()))]
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    t = time.perf_counter()
-    solver = clarabel.DefaultSolver(sp.triu(problem.P, format="csc"), problem.q, rows, b, cones, settings)
-    solution = solver.solve()
-    elapsed = time.perf_counter() - t
-    assert str(solution.status) == "Solved", solution.status
-    return elapsed
+class BareOsqp:
+    """A persistent osqp.OSQP on a transcription's scaled matrices (no sccopt in the solve loop)."""
+
+    def __init__(self, transcription, p: np.ndarray, settings: dict) -> None:
+        import osqp
+
+        self.transcription = transcription
+        form = transcription.sparse_problem(p, scaled=True).osqp_form()
+        self.solver = osqp.OSQP()
+        started = time.perf_counter()
+        self.solver.setup(_csc32(form["P"]), form["q"], _csc32(form["A"]), form["l"], form["u"], **settings)
+        self.setup_time = time.perf_counter() - started
+
+    def solve(self, p: np.ndarray | None = None) -> tuple[float, int, float]:
+        """``(seconds of update + solve, iterations, SI objective)`` at parameters ``p``."""
+        t = self.transcription
+        if p is not None:
+            v = t.vectors(p, scaled=True)
+            q, lo, hi = v["q"], np.concatenate([v["l"], v["lb"]]), np.concatenate([v["u"], v["ub"]])
+        started = time.perf_counter()
+        if p is not None:
+            self.solver.update(q=q, l=lo, u=hi)
+        result = self.solver.solve(raise_error=False)
+        elapsed = time.perf_counter() - started
+        assert result.info.status == "solved", result.info.status
+        problem = t.sparse_problem(p if p is not None else t.parameter_vector(), scaled=True)
+        return elapsed, int(result.info.iter), problem.objective(np.array(result.x)) / t.objective_scale
+
+
+def community(n: int, slow_steps: int):
+    """``n`` medium offices on buses 5/7/9 of case9 in the paper's proportions 70/100/130."""
+    counts = np.array([70, 100, 130]) * n // 300
+    counts[-1] = n - counts[:-1].sum()
+    cluster = generate_population({"medium_office": n}, seed=9).cluster
+    grid_model = swing_model(case9(), building_bus=np.repeat([5, 7, 9], counts).tolist())
+    return cluster, grid_model, MultiRateGrid.from_steps(300.0, 10.0, slow_steps)
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--buildings", type=int, nargs="+", default=[300, 1000, 2500])
     parser.add_argument("--slow-steps", type=int, default=12, help="5-min steps in the window (default 1 h)")
-    parser.add_argument("--backend", default="clarabel")
+    parser.add_argument("--resolves", type=int, default=3, help="warm re-solves per size (median reported)")
+    parser.add_argument("--osqp", default="osqp_joint", help="OSQP profile or backend name")
     args = parser.parse_args(argv)
-    sizes, solves = [], []
+    profile = load_profile(args.osqp) if args.osqp != "osqp" else None
+    settings = dict(OsqpBackend(**(profile.options if profile else {})).options)  # OSQP settings only
+    print(f"OSQP settings ({args.osqp}): " + ", ".join(f"{k}={v}" for k, v in sorted(settings.items())))
+    sizes, osqp_times, clarabel_times, ratios = [], [], [], []
     for n in args.buildings:
-        counts = np.array([70, 100, 130]) * n // 300
-        counts[-1] = n - counts[:-1].sum()
-        cluster = generate_population({"medium_office": n}, seed=9).cluster
-        grid_model = swing_model(case9(), building_bus=np.repeat([5, 7, 9], counts).tolist())
-        grid = MultiRateGrid.from_steps(300.0, 10.0, args.slow_steps)
-        t = time.perf_counter()
+        cluster, grid_model, grid = community(n, args.slow_steps)
+        started = time.perf_counter()
         problem = joint_problem(cluster, grid_model, grid)
-        solver = problem.ocp.solver(args.backend)
-        build = time.perf_counter() - t
+        solver = problem.solver(args.osqp)
+        build = time.perf_counter() - started
+        reference = problem.solver("clarabel")
         tr = solver.transcription
-        first = solver.solve(require_optimal=True)
-        second = solver.solve({"initial_zone": np.full(n, 23.3)}, require_optimal=True)
-        bare = bare_clarabel(tr.sparse_problem(second.p, scaled=True))
-        print(f"{n:5d} buildings: {tr.n_variables:,} variables, {tr.n_rows:,} rows; build {build:.2f} s; "
-              f"{args.backend} first {first.timings['total']:.3f} s ({first.iterations} it), re-solve "
-              f"{second.timings['total']:.3f} s ({second.iterations} it); bare clarabel {bare:.3f} s; "
-              f"ratio {second.timings['total'] / bare:.2f}")
+        zones = 23.0 + 0.3 * np.sin(1.0 + np.arange(args.resolves + 1))  # a new initial state per solve
+        values = [{"initial_zone": np.full(n, z)} for z in zones]
+        first = solver.solve(values[0], require_optimal=True)
+        bare = BareOsqp(tr, tr.parameter_vector(values[0]), settings)
+        bare_first = bare.solve()
+        again, again_bare, again_clarabel, errors = [], [], [], []
+        reference.solve(values[0], require_optimal=True)
+        for v in values[1:]:
+            s = solver.solve(v, require_optimal=True)
+            b = bare.solve(tr.parameter_vector(v))
+            c = reference.solve(v, require_optimal=True)
+            again.append(s)
+            again_bare.append(b)
+            again_clarabel.append(c)
+            errors.append(abs(s.objective - c.objective) / abs(c.objective))
+        t_osqp = float(np.median([s.timings["total"] for s in again]))
+        t_bare = float(np.median([b[0] for b in again_bare]))
+        t_clarabel = float(np.median([c.timings["total"] for c in again_clarabel]))
+        its = "/".join(str(s.iterations) for s in again)
+        bare_its = "/".join(str(b[1]) for b in again_bare)
+        print(f"{n:5d} buildings: {tr.n_variables:,} variables, {tr.n_rows:,} rows, P nnz {sp.triu(tr.P).nnz:,}, "
+              f"A nnz {tr.A.nnz:,}; build {build:.2f} s")
+        polish = "/".join(f"{s.result.info['polish_status']}" for s in again)
+        retries = "/".join(f"{s.result.info['retries']}" for s in [first, *again])
+        print(f"      sccopt osqp: setup + first {first.timings['total']:.3f} s ({first.iterations} it), warm re-solve "
+              f"{t_osqp:.3f} s ({its} it), polish status {polish}, tightenings {retries}")
+        print(f"      bare osqp:   setup + first {bare.setup_time + bare_first[0]:.3f} s ({bare_first[1]} it), "
+              f"warm re-solve {t_bare:.3f} s ({bare_its} it); ratio sccopt/bare {t_osqp / t_bare:.2f}")
+        print(f"      clarabel:    re-solve {t_clarabel:.3f} s ({again_clarabel[0].iterations} it); objective osqp vs "
+              f"clarabel: largest relative difference {max(errors):.1e}")
         sizes.append(n)
-        solves.append(second.timings["total"])
+        osqp_times.append(t_osqp)
+        clarabel_times.append(t_clarabel)
+        ratios.append(t_osqp / t_bare)
     if len(sizes) > 1:
-        slope = np.polyfit(np.log(sizes), np.log(solves), 1)[0]
-        print(f"growth exponent of the re-solve time against buildings: {slope:.2f} (1 = linear)")
-    print("target (300 buildings, 1-h window): warm re-solve under 0.15 s - "
-          + ("met" if sizes and sizes[0] == 300 and solves[0] < 0.15 else "not met / not measured"))
+        for label, times in (("osqp", osqp_times), ("clarabel", clarabel_times)):
+            slope = np.polyfit(np.log(sizes), np.log(times), 1)[0]
+            print(f"growth exponent of the {label} re-solve time against buildings: {slope:.2f} (1 = linear)")
+    if sizes and sizes[0] == 300 and args.slow_steps == 12:
+        met = osqp_times[0] < TARGET_S and ratios[0] <= TARGET_RATIO
+        print(f"target (300 buildings, 1-h window): osqp warm re-solve {osqp_times[0]:.3f} s < {TARGET_S} s and "
+              f"ratio {ratios[0]:.2f} <= {TARGET_RATIO}: {'met' if met else 'NOT met'}")
+    else:
+        print("target (300 buildings, 1-h window): not measured in this run")
+    print(f"default backend of the joint QP: {DEFAULT_BACKEND}")
 
 
 if __name__ == "__main__":

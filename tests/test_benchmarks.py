@@ -23,6 +23,6 @@ def test_cluster_day_smoke(load_benchmark, capsys):
 
 
 def test_joint_window_smoke(load_benchmark, capsys):
-    load_benchmark("joint_window").main(["--buildings", "3", "6", "--slow-steps", "1"])
+    load_benchmark("joint_window").main(["--buildings", "3", "6", "--slow-steps", "1", "--resolves", "2"])
     out = capsys.readouterr().out
-    assert "bare clarabel" in out and "growth exponent" in out
+    assert "bare osqp" in out and "ratio sccopt/bare" in out and "growth exponent of the osqp" in out

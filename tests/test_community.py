@@ -165,9 +165,10 @@ def test_exported_joint_window_qp_solves_to_the_controllers_objective_with_ipopt
     setup = prepare_run(scenario, progress=False)
     config = next(c for c in scenario.spec.controllers if c["name"] == "joint")
     in_process, _ = community.joint_first_window_problem(scenario, setup, config, scaled=True)
-    ipopt = solve_problem(qp, "ipopt")
+    # with the default monotone barrier Ipopt stops at its "acceptable level" 1.1e-3 above the optimum here
+    ipopt = solve_problem(qp, "ipopt", tol=1e-8, mu_strategy="adaptive")
     clarabel = solve_problem(qp, "clarabel")
-    assert ipopt.ok and clarabel.ok
+    assert ipopt.ok and not ipopt.info["acceptable"] and clarabel.ok
     si = lambda r: r.objective / qp.objective_scale  # noqa: E731
     assert abs(si(ipopt) - si(clarabel)) <= 1e-4 * abs(si(clarabel))
     # the file is the controller's window QP (same data as built in process)
@@ -186,3 +187,46 @@ def test_mps_cannot_carry_a_scaled_problem(tmp_path):
     assert main(["export", str(problem_file), "--controller", "joint", "--scaled", "-o", str(tmp_path / "x.mps")]) == 2
     assert not (tmp_path / "x.mps").exists()
     assert main(["export", str(problem_file), "--controller", "lp", "--scaled", "-o", str(tmp_path / "x.npz")]) == 2
+
+
+ADMM = BASE.replace('name = "joint"\ntype = "joint_mpc"\nplanner = "lp"\n',
+                    'name = "joint"\ntype = "joint_mpc"\nplanner = "lp"\n\n[[controller]]\nname = "admm"\n'
+                    'type = "joint_mpc"\nplanner = "lp"\ncoordination = "admm"\nscheduler = "serial"\nblock_size = 2\n'
+                    'admm = { abs_tolerance = 1e-4, rel_tolerance = 1e-4, max_iterations = 400 }\n')
+
+
+def test_a_joint_mpc_coordinated_by_admm_follows_the_central_one():
+    spec = parse_problem(ADMM.replace("days = 0.0833333333333", "days = 0.0416666666667"))
+    r = sccopt.run(spec, progress=False)
+    central, admm = r.grid_runs["joint"], r.grid_runs["admm"]
+    assert admm.settings["qp_admm_blocks"] == 3  # 3 + 3 buildings on two buses, blocks of at most 2
+    assert np.all(r.runs["admm"].diagnostics["status"] == "optimal")  # every window converged
+    assert np.abs(central.bus_omega - admm.bus_omega).max() / (2 * np.pi) < 1e-3  # Hz
+    cooling = r.runs["joint"].cooling_power
+    assert np.abs(r.runs["admm"].cooling_power - cooling).max() < 0.02 * cooling.max()
+
+
+@pytest.mark.parametrize("extra, message", [
+    ('[[controller]]\nname = "x"\ntype = "joint_mpc"\nblock_size = 3\n', "block_size is allowed with coordination"),
+    ('[[controller]]\nname = "x"\ntype = "joint_mpc"\ncoordination = "admm"\nadmm = { rhoo = 1 }\n',
+     "admm.rhoo is not a known ADMM setting"),
+    ('[[controller]]\nname = "x"\ntype = "joint_mpc"\ncoordination = "admm"\nadmm = { rho = -1 }\n',
+     "settings.rho = -1"),
+])
+def test_bad_admm_settings_are_refused(extra, message):
+    with pytest.raises(ProblemFileError, match=message):
+        parse_problem(BASE + extra)
+
+
+def test_an_unreachable_scheduler_is_reported_within_seconds(tmp_path, capsys):
+    import time
+
+    problem_file = tmp_path / "admm.toml"
+    problem_file.write_text(ADMM)
+    started = time.perf_counter()
+    status = main(["run", str(problem_file), "-o", str(tmp_path / "x.h5"), "--quiet",
+                   "--scheduler", "tcp://127.0.0.1:9"])
+    assert status == 2
+    assert "tcp://127.0.0.1:9" in capsys.readouterr().err
+    assert time.perf_counter() - started < 60  # the run before the ADMM controller included
+    assert not (tmp_path / "x.h5").exists()

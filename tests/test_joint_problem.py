@@ -1,13 +1,20 @@
 """The joint building–grid QP (Eq. 10): solvers agree, the grid follows Gear/BDF, inputs are held."""
 
+import casadi as ca
 import numpy as np
 import pytest
 
+from sccopt.backends import get_backend
 from sccopt.buildings.population import generate_population
 from sccopt.control.joint_problem import JointWeights, joint_problem
 from sccopt.errors import SccoptInputError
 from sccopt.grid import case9, swing_model
 from sccopt.ocp.grid import MultiRateGrid
+
+#: A window where the comfort band binds: zones start warm, the band tightens in the 2nd step.
+WARM = {"initial_zone": np.full(6, 25.5), "initial_wall": np.full(6, 26.0),
+        "upper": np.array([[24.5, 23.0]] * 6), "lower": np.array([[21.0, 22.8]] * 6),
+        "solar": np.full((6, 3), 2.0e4), "internal": np.full((6, 3), 3.0e4)}
 
 
 @pytest.fixture(scope="module")
@@ -21,26 +28,39 @@ def joint():
 
 @pytest.fixture(scope="module")
 def reference(joint):
-    return joint[3].ocp.solver("clarabel").solve(require_optimal=True)
+    return joint[3].solver("clarabel").solve(require_optimal=True)
 
 
-def test_objective_matches_ipopt_on_the_same_qp(joint, reference):
-    ipopt = joint[3].ocp.solver("ipopt").solve(require_optimal=True)
-    assert ipopt.objective == pytest.approx(reference.objective, rel=1e-4)
+@pytest.fixture(scope="module")
+def ipopt(joint):
+    return joint[3].solver("ipopt")
 
 
-def test_osqp_solves_the_scaled_joint_qp(joint, reference):
-    osqp = joint[3].ocp.solver("osqp").solve(require_optimal=True)  # declared scales, OSQP's own equilibration
-    assert osqp.objective == pytest.approx(reference.objective, rel=1e-4)
+@pytest.fixture(scope="module")
+def osqp(joint):
+    return joint[3].solver("osqp_joint")  # loose ADMM tolerances + polishing
+
+
+def test_objective_matches_ipopt_on_the_same_qp(reference, ipopt):
+    assert ipopt.solve(require_optimal=True).objective == pytest.approx(reference.objective, rel=1e-4)
+
+
+@pytest.mark.parametrize("values", [None, WARM], ids=["nominal", "comfort binds"])
+def test_osqp_profile_matches_clarabel_and_ipopt_and_follows_the_grid_equations(joint, osqp, ipopt, values):
+    problem = joint[3]
+    clarabel = problem.solver("clarabel").solve(values, require_optimal=True)
+    first = osqp.solve(values, require_optimal=True)
+    by_ipopt = ipopt.solve(values, require_optimal=True)
+    assert first.objective == pytest.approx(clarabel.objective, rel=1e-4)
+    assert first.objective == pytest.approx(by_ipopt.objective, rel=1e-4)
+    assert _dynamics_residual(first) < 1e-6
+    if values is WARM:
+        assert clarabel.value(problem.comfort_violation).max() > 0.1  # the soft band is violated, K
 
 
 def test_grid_follows_the_gear_discretisation_and_inputs_are_held(joint, reference):
     cluster, grid_model, grid, problem = joint
-    t = reference.transcription
-    si = t.sparse_problem(reference.p)
-    rows = np.concatenate([np.arange(s.start, s.stop) for s in t.row_slices["grid_dynamics"]])
-    residual = (si.A @ reference.y)[rows] - si.l[rows]
-    assert np.max(np.abs(residual)) < 1e-6  # pu and rad/s: the BDF equations hold
+    assert _dynamics_residual(reference) < 1e-6  # pu and rad/s: the BDF equations hold
     held = reference.value(problem.hvac_pu)  # (n_bus, 60) on the fast grid
     for k in range(grid.n_slow):
         block = held[:, k * grid.fast_per_slow:(k + 1) * grid.fast_per_slow]
@@ -51,10 +71,53 @@ def test_grid_follows_the_gear_discretisation_and_inputs_are_held(joint, referen
     np.testing.assert_allclose(held[:, 0], grid_model.building_incidence @ electric_pu[:, 0], atol=1e-9)
 
 
+def test_grid_equations_hold_against_an_independent_bdf2_recursion(joint, reference):
+    """The grid states satisfy E(x_{k+1} − 4/3 x_k + 1/3 x_{k−1}) = 2h/3 (A x_{k+1} + B u_k + B_w w_{k+1})."""
+    cluster, grid_model, grid, problem = joint
+    E, A = grid_model.model.E.toarray(), grid_model.model.linear_matrices()[0].toarray()
+    B_u, B_w = (m.toarray() for m in grid_model.model.linear_matrices()[1:])
+    X = reference.value(problem.grid_state)
+    P_m = reference.value(problem.mechanical_power)
+    n_b, h = grid_model.n_buildings, grid.fast.step
+    load = reference.value(problem.grid_parameters["fixed_load"] + problem.grid_parameters["misc_load"])
+    hvac = reference.value(problem.hvac_pu)
+    for k in range(1, grid.fast.n):  # BDF-2 from the second interval on (the first is the Radau start-up)
+        u = np.concatenate([P_m[:, k], np.zeros(n_b)])
+        w = np.concatenate([load[:, k + 1] + hvac[:, k], np.zeros(n_b)])
+        lhs = E @ (X[:, k + 1] - 4.0 / 3.0 * X[:, k] + 1.0 / 3.0 * X[:, k - 1])
+        rhs = 2.0 * h / 3.0 * (A @ X[:, k + 1] + B_u @ u + B_w @ w)
+        assert np.max(np.abs(lhs - rhs)) < 1e-6
+
+
+def test_one_slack_per_entry_is_the_violation_of_the_comfort_band(joint):
+    problem = joint[3]
+    solution = problem.solver("clarabel").solve(WARM, require_optimal=True)
+    zone = solution.value(problem.zone)[:, 1:]
+    violation = np.maximum.reduce([WARM["lower"] - zone, zone - WARM["upper"], np.zeros_like(zone)])
+    assert violation.max() > 0.1
+    np.testing.assert_allclose(solution.value(problem.comfort_violation), violation, atol=1e-6)
+
+
+def _dynamics_residual(solution) -> float:
+    t = solution.transcription
+    si = t.sparse_problem(solution.p)
+    rows = np.concatenate([np.arange(s.start, s.stop) for s in t.row_slices["grid_dynamics"]])
+    return float(np.max(np.abs((si.A @ solution.y)[rows] - si.l[rows])))
+
+
 @pytest.mark.parametrize("field", ["comfort", "frequency", "ramp", "generator_cost"])
 def test_negative_weights_are_refused_as_non_convex(field):
     with pytest.raises(SccoptInputError, match=rf"weights.{field} = -1.0 .* non-convex"):
         JointWeights(**{field: -1.0})
+
+
+def test_a_user_cost_that_makes_the_qp_non_convex_is_refused():
+    cluster = generate_population({"medium_office": 2}, seed=2).cluster
+    grid_model = swing_model(case9(), building_bus=[5, 7])
+    problem = joint_problem(cluster, grid_model, MultiRateGrid.from_steps(300.0, 30.0, 1))
+    problem.ocp.add_cost(-1e-6 * ca.sumsqr(problem.cooling), "reward_cooling")  # $ per W²: concave
+    with pytest.raises(SccoptInputError, match="not convex"):
+        problem.solver("clarabel")
 
 
 def test_bad_grid_and_mapping():
@@ -65,3 +128,15 @@ def test_bad_grid_and_mapping():
     cluster = generate_population({"medium_office": 3}, seed=2).cluster
     with pytest.raises(SccoptInputError, match="connects 2 buildings; the cluster has 3"):
         joint_problem(cluster, swing_model(case9(), building_bus=[5, 7]), MultiRateGrid.from_steps(300.0, 10.0, 1))
+
+
+def test_a_building_on_a_generator_bus_is_a_load_there():
+    # allowed: a generator bus (1, 2, 3 in case9) is a network bus; the building's load enters its balance
+    grid_model = swing_model(case9(), building_bus=[1])
+    assert grid_model.building_incidence[case9().bus_index(1), 0] == 1.0
+
+
+def test_tighten_until_polished_must_be_a_tolerance():
+    with pytest.raises(SccoptInputError, match="tighten_until_polished = 2"):
+        get_backend("osqp", tighten_until_polished=2)
+    assert get_backend("osqp_joint").tighten_floor == 1e-7

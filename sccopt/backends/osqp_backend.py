@@ -25,15 +25,28 @@ DEFAULT_OPTIONS: dict[str, Any] = {"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing"
 #: How ``solved inaccurate`` is treated: optimal if True (result flagged in
 #: ``info["inaccurate"]``), ITERATION_LIMIT otherwise. Set with the option ``accept_inaccurate``.
 ACCEPT_INACCURATE = False
+#: ``tighten_until_polished``: the factor eps_abs/eps_rel shrink by at each retry after a failed polish.
+TIGHTEN_FACTOR = 10.0
+#: OSQP's polish status "successful" (``info.status_polish``).
+POLISH_SUCCESS = 1
 
 
 class OsqpBackend(Backend):
     """OSQP with a persistent solver object.
 
     Options are OSQP settings (``eps_abs``, ``eps_rel``, ``polishing``, ``max_iter``,
-    ``time_limit`` in s, ``rho``, ``scaling``, ...) plus ``accept_inaccurate`` (bool, default
-    False: ``solved inaccurate`` is reported as ITERATION_LIMIT with the iterate in
-    ``info["y_inaccurate"]``; True reports it OPTIMAL with ``info["inaccurate"] = True``).
+    ``time_limit`` in s, ``rho``, ``scaling``, ``check_termination``, ...) plus
+
+    - ``accept_inaccurate`` (bool, default False: ``solved inaccurate`` is reported as
+      ITERATION_LIMIT with the iterate in ``info["y_inaccurate"]``; True reports it OPTIMAL with
+      ``info["inaccurate"] = True``);
+    - ``tighten_until_polished`` (a tolerance, default None = off): with polishing on, a solve
+      whose polish fails (a wrong active-set guess) is continued from its iterate with
+      ``eps_abs``/``eps_rel`` ten times tighter, until polishing succeeds or the tolerances reach
+      this floor; the solver's tolerances are then restored. Loose ADMM tolerances plus polishing
+      give the active set's exact solution in few iterations; this keeps the rare miss accurate.
+      ``info["eps"]`` is the tolerance the answer was found at, ``info["retries"]`` the count.
+
     Unknown settings raise :class:`~sccopt.errors.SccoptInputError`. Duals are OSQP's ``y`` for
     the rows of ``A`` (positive on an active upper bound).
     """
@@ -45,6 +58,12 @@ class OsqpBackend(Backend):
     def __init__(self, **options: Any) -> None:
         merged = {**DEFAULT_OPTIONS, **options}
         self.accept_inaccurate = bool(merged.pop("accept_inaccurate", ACCEPT_INACCURATE))
+        floor = merged.pop("tighten_until_polished", None)
+        if floor is not None and (isinstance(floor, bool) or not isinstance(floor, (int, float))
+                                  or not 0 < floor < 1):
+            raise SccoptInputError(f"OSQP option tighten_until_polished = {floor!r} is not allowed; a tolerance "
+                                   "between 0 and 1 (e.g. 1e-7) or None is required")
+        self.tighten_floor = None if floor is None else float(floor)
         super().__init__(**merged)
         self._solver = None
 
@@ -89,12 +108,11 @@ class OsqpBackend(Backend):
                 raise SccoptInputError(f"warm_start has shape {x.shape}; ({problem.n_variables},) is required")
             self._solver.warm_start(x=x)
         started = time.perf_counter()
-        result = self._solver.solve(raise_error=False)
+        result, iterations, eps, retries = self._solve_polished()
         elapsed = time.perf_counter() - started
         status_value, text = result.info.status_val, result.info.status
         codes = osqp.SolverStatus
-        info: dict[str, Any] = {"polish_status": int(result.info.status_polish)}
-        iterations = int(result.info.iter)
+        info: dict[str, Any] = {"polish_status": int(result.info.status_polish), "eps": eps, "retries": retries}
         if status_value == codes.OSQP_SOLVED or (status_value == codes.OSQP_SOLVED_INACCURATE
                                                  and self.accept_inaccurate):
             info["inaccurate"] = status_value != codes.OSQP_SOLVED
@@ -111,6 +129,32 @@ class OsqpBackend(Backend):
         if status_value in (codes.OSQP_SOLVED_INACCURATE, codes.OSQP_MAX_ITER_REACHED):
             info["y_inaccurate"] = np.array(result.x)
         return BackendResult(common, text, None, float("nan"), iterations, elapsed, info=info)
+
+    def _solve_polished(self):
+        """One OSQP solve; with ``tighten_until_polished``, continued at tighter tolerances while
+        polishing fails. Returns ``(result, total iterations, final eps_rel, retries)``."""
+        import osqp
+
+        result = self._solver.solve(raise_error=False)
+        iterations = int(result.info.iter)
+        settings = self._solver.settings
+        eps_abs, eps_rel = given = float(settings.eps_abs), float(settings.eps_rel)
+        eps, retries = eps_rel, 0
+        if self.tighten_floor is None or not settings.polishing:
+            return result, iterations, eps, retries
+        try:
+            while (result.info.status_val in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+                   and result.info.status_polish != POLISH_SUCCESS and max(eps_abs, eps_rel) > self.tighten_floor):
+                eps_abs = max(eps_abs / TIGHTEN_FACTOR, self.tighten_floor)
+                eps_rel = max(eps_rel / TIGHTEN_FACTOR, self.tighten_floor)
+                self._solver.update_settings(eps_abs=eps_abs, eps_rel=eps_rel)
+                result = self._solver.solve(raise_error=False)  # continues from the last iterate
+                iterations += int(result.info.iter)
+                eps, retries = eps_rel, retries + 1
+        finally:
+            if retries:
+                self._solver.update_settings(eps_abs=given[0], eps_rel=given[1])
+        return result, iterations, eps, retries
 
 
 def _csc32(matrix) -> sp.csc_matrix:

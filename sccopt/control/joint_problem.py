@@ -10,6 +10,10 @@ Cost, every weight configurable (:class:`JointWeights`), all terms in $ so that 
 generator cost (the case's quadratic gencost), comfort ``Σ (T_zone − T_d)²``, frequency
 ``Σ Δf²`` (Hz) and angle spread, ramping ``Σ ΔP_m²`` (MW), tracking of the building plan of a
 long-horizon LP-MPC, and penalties of the soft comfort bounds and the soft frequency band.
+
+``JointProblem.solver()`` solves it with :data:`DEFAULT_BACKEND` (Clarabel: OSQP is not yet
+reliable on this QP, see docs/joint.md); ``"osqp_joint"`` (the OSQP profile for it: loose ADMM
+tolerances, then polishing), ``"highs"``, ``"ipopt"`` or any backend or profile by choice.
 """
 
 from __future__ import annotations
@@ -26,6 +30,9 @@ from sccopt.errors import SccoptInputError
 from sccopt.grid.swing import GridModel
 from sccopt.ocp.grid import MultiRateGrid, to_dm
 from sccopt.ocp.problem import OptimalControlProblem
+
+#: The backend or profile :meth:`JointProblem.solver` uses unless told otherwise.
+DEFAULT_BACKEND = "clarabel"
 
 
 @dataclass(frozen=True)
@@ -64,7 +71,11 @@ class JointWeights:
 
 @dataclass
 class JointProblem:
-    """The declared joint QP and the symbols a controller sets or reads (SI; grid in pu, rad, rad/s)."""
+    """The declared joint QP and the symbols a controller sets or reads (SI; grid in pu, rad, rad/s).
+
+    ``comfort_violation`` (n_b, S), K, and ``frequency_violation`` (n_bus, F), rad/s: the slacks of
+    the soft comfort bounds and the soft frequency band (``None`` when that bound is hard or absent).
+    """
 
     ocp: OptimalControlProblem
     grid: MultiRateGrid
@@ -76,6 +87,13 @@ class JointProblem:
     hvac_pu: ca.MX
     building_parameters: dict[str, ca.MX]
     grid_parameters: dict[str, ca.MX]
+    comfort_violation: ca.MX | None = None
+    frequency_violation: ca.MX | None = None
+
+    def solver(self, backend: str = DEFAULT_BACKEND, **options):
+        """A persistent solver of this window's QP (:meth:`OptimalControlProblem.solver`): Clarabel by
+        default; ``"osqp_joint"``, ``"highs"``, ``"ipopt"`` or any backend or profile by choice."""
+        return self.ocp.solver(backend, **options)
 
 
 def joint_problem(cluster: BuildingCluster, grid_model: GridModel, grid: MultiRateGrid, *,
@@ -182,11 +200,30 @@ def joint_problem(cluster: BuildingCluster, grid_model: GridModel, grid: MultiRa
         cost_terms.append(w.plan * ca.sumsqr((cooling - p["plan"]) / ca.DM(capacity)))
     for i, term in enumerate(cost_terms):
         ocp.add_cost(term, f"joint_cost_{i}")
+    comfort_slack = frequency_slack = None
     if w.comfort_violation:
-        ocp.soft_bounded(p["lower"], zone[:, 1:], p["upper"], w.comfort_violation, scale=0.1, name="soft_comfort")
+        comfort_slack = _soft_band(ocp, p["lower"], zone[:, 1:], p["upper"], w.comfort_violation, 0.1,
+                                   "soft_comfort")
     else:
         ocp.bounded(p["lower"], zone[:, 1:], p["upper"], "comfort")
     band = 2.0 * np.pi * frequency_band_hz
     if w.frequency_violation:
-        ocp.soft_bounded(-band, omega, band, w.frequency_violation * to_hz, scale=0.01, name="soft_frequency")
-    return JointProblem(ocp, grid, wall, zone, cooling, grid_state, power, hvac_pu, p, q)
+        frequency_slack = _soft_band(ocp, -band, omega, band, w.frequency_violation * to_hz, 0.01, "soft_frequency")
+    return JointProblem(ocp, grid, wall, zone, cooling, grid_state, power, hvac_pu, p, q,
+                        comfort_slack, frequency_slack)
+
+
+def _soft_band(ocp: OptimalControlProblem, lower, expression: ca.MX, upper, weight: float, scale: float,
+               name: str) -> ca.MX:
+    """``lower − s ≤ expression ≤ upper + s`` with one slack ``s ≥ 0`` per entry, cost ``weight · Σ s``.
+
+    A value cannot lie below ``lower`` and above ``upper`` at once (``lower ≤ upper``), so one
+    slack per entry is the same penalty as a slack per side (:meth:`OptimalControlProblem.soft_bounded`)
+    with half the slack variables. ``scale``: the slack's nominal magnitude (K, rad/s).
+    """
+    rows, cols = expression.shape
+    slack = ocp.variable(rows, cols, f"{name}_violation", lower=0.0, scale=scale)
+    ocp.bounded(lower, expression + slack, np.inf, f"{name}_lower")
+    ocp.bounded(-np.inf, expression - slack, upper, f"{name}_upper")
+    ocp.add_cost(weight * ca.sum1(ca.sum2(slack)), name)
+    return slack
