@@ -199,7 +199,7 @@ def test_a_joint_mpc_coordinated_by_admm_follows_the_central_one():
     spec = parse_problem(ADMM.replace("days = 0.0833333333333", "days = 0.0416666666667"))
     r = sccopt.run(spec, progress=False)
     central, admm = r.grid_runs["joint"], r.grid_runs["admm"]
-    assert admm.settings["qp_admm_blocks"] == 3  # 3 + 3 buildings on two buses, blocks of at most 2
+    assert admm.settings["qp_admm_blocks"] == 4  # 3 + 3 buildings on two buses, blocks of at most 2: 2+1 per bus
     assert np.all(r.runs["admm"].diagnostics["status"] == "optimal")  # every window converged
     assert np.abs(central.bus_omega - admm.bus_omega).max() / (2 * np.pi) < 1e-3  # Hz
     cooling = r.runs["joint"].cooling_power

@@ -1,0 +1,74 @@
+"""Split a community into blocks of buildings, each on one bus (the units that ADMM coordinates)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from sccopt.buildings import BuildingCluster
+from sccopt.errors import SccoptInputError
+from sccopt.grid.swing import GridModel
+
+_CLUSTER_FIELDS = ("r1", "r2", "r_win", "c_wall", "c_zone", "cooling_capacity", "cop", "floor_area")
+
+
+@dataclass(frozen=True)
+class BlockPartition:
+    """Blocks of buildings: ``members[b]`` the building indices of block b, ``bus[b]`` its bus number."""
+
+    members: tuple[np.ndarray, ...]
+    bus: np.ndarray
+
+    @property
+    def n_blocks(self) -> int:
+        """Number of blocks B."""
+        return len(self.members)
+
+    @property
+    def sizes(self) -> np.ndarray:
+        """(B,) buildings per block."""
+        return np.array([m.size for m in self.members])
+
+
+def partition_blocks(grid_model: GridModel, block_size: int = 100,
+                     members: Sequence[Sequence[int]] | None = None) -> BlockPartition:
+    """Blocks of at most ``block_size`` consecutive buildings per bus, or the given ``members``.
+
+    ``members``: building indices per block; every building in exactly one block and every block's
+    buildings on one bus (its consensus variable is a bus load).
+    """
+    incidence = np.asarray(grid_model.building_incidence)
+    n = incidence.shape[1]
+    bus_of = np.array([grid_model.network.buses[k].number for k in np.argmax(incidence, axis=0)], dtype=int)
+    if members is None:
+        if isinstance(block_size, bool) or not isinstance(block_size, (int, np.integer)) or block_size < 1:
+            raise SccoptInputError(f"block_size = {block_size!r} is not allowed; a whole number >= 1 is required")
+        blocks = []
+        for bus in dict.fromkeys(bus_of.tolist()):
+            ids = np.flatnonzero(bus_of == bus)
+            count = -(-ids.size // block_size)
+            blocks += [part for part in np.array_split(ids, count)]
+        members = blocks
+    out = tuple(np.asarray(m, dtype=int) for m in members)
+    if not out or any(m.size == 0 for m in out):
+        raise SccoptInputError("blocks: every block needs at least one building")
+    flat = np.concatenate(out)
+    if flat.size != n or np.unique(flat).size != n or flat.min() < 0 or flat.max() >= n:
+        raise SccoptInputError(f"blocks: every building 0..{n - 1} must be in exactly one block; got {flat.size} "
+                               f"entries, {np.unique(flat).size} distinct")
+    buses = []
+    for b, m in enumerate(out):
+        on = np.unique(bus_of[m])
+        if on.size != 1:
+            raise SccoptInputError(f"blocks[{b}] has buildings on buses {on.tolist()}; a block must be on one bus")
+        buses.append(int(on[0]))
+    return BlockPartition(out, np.array(buses, dtype=int))
+
+
+def sub_cluster(cluster: BuildingCluster, members: np.ndarray) -> BuildingCluster:
+    """The buildings ``members`` of a cluster as a cluster of their own."""
+    return BuildingCluster(**{f: np.asarray(getattr(cluster, f))[members] for f in _CLUSTER_FIELDS},
+                           names=tuple(cluster.names[i] for i in members),
+                           archetypes=tuple(cluster.archetypes[i] for i in members))

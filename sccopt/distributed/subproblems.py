@@ -1,0 +1,249 @@
+"""The two kinds of ADMM subproblems of the joint building–grid MPC, each declared once.
+
+- :func:`block_subproblem`: the buildings of one block (all on one bus): their 2R2C dynamics
+  (exact ZOH on the slow grid), capacity bounds, comfort ``Σ (T_zone − T_d)²``, plan tracking and
+  soft comfort bounds — the building terms of :func:`sccopt.control.joint_problem.joint_problem`,
+  term by term — plus the price term ``cᵀ p`` on the block's electric HVAC power ``p`` (MW per
+  slow step, ``p_k = Σ_l u_l,k / COP_l / 10⁶``).
+- :func:`grid_subproblem`: the grid operator's problem: the swing DAE by Gear/BDF on the fast grid,
+  generator powers, the generator, frequency, angle-spread and ramp costs, the soft frequency band,
+  the optional ramp limit — the grid terms of the joint QP — with the building power of every block
+  as a decision ``d`` (MW, ``B × S``) held over the fast sub-steps, plus the price term ``cᵀ d``.
+
+The proximal terms ``(ρ/2)‖·‖²`` are added by :class:`~sccopt.distributed.proximal.ProximalQP`.
+Both problems take the parameters of the joint QP by the same names (the block its own rows).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import pickle
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+from sccopt.buildings import BuildingCluster
+from sccopt.control.building_problem import permuted_cluster_model
+from sccopt.control.joint_problem import JointWeights
+from sccopt.distributed.proximal import ProximalQP
+from sccopt.grid.swing import GridModel
+from sccopt.ocp.grid import MultiRateGrid, TimeGrid, to_dm
+from sccopt.ocp.problem import OptimalControlProblem
+
+#: the window parameters of one block (its rows of the joint QP's parameters)
+BLOCK_PARAMETERS = ("initial_wall", "initial_zone", "ambient", "solar", "internal", "lower", "upper", "setpoint",
+                    "plan")
+#: the window parameters of the grid operator
+GRID_PARAMETERS = ("grid_initial", "fixed_load", "misc_load", "previous_power")
+WATTS_PER_MW = 1.0e6
+
+
+@dataclass(frozen=True)
+class BlockSpec:
+    """What a worker needs to build one block's solver (the block's own data; it stays there).
+
+    Attributes
+    ----------
+    block_id : index of the block (0..B-1); bus : bus number the block's buildings hang on
+    cluster : the block's buildings (R in K/W, C in J/K, capacities in W)
+    slow_step : s; n_slow : slow steps in the window
+    weights : the joint cost's weights (only the building terms are used)
+    backend : LP/QP backend of the local solver; token : content hash (the workers' cache key)
+    """
+
+    block_id: int
+    bus: int
+    cluster: BuildingCluster
+    slow_step: float
+    n_slow: int
+    weights: JointWeights = field(default_factory=JointWeights)
+    backend: str = "clarabel"
+    token: str = field(default="", compare=False)
+
+    def __post_init__(self) -> None:
+        if not self.token:
+            content = pickle.dumps((self.block_id, self.bus, self.slow_step, self.n_slow, self.weights, self.backend,
+                                    [np.asarray(getattr(self.cluster, f)).tobytes() for f in
+                                     ("r1", "r2", "r_win", "c_wall", "c_zone", "cooling_capacity", "cop")]))
+            object.__setattr__(self, "token", hashlib.sha1(content).hexdigest()[:16])
+
+    @property
+    def cache_key(self) -> str:
+        """The key of this block's solver in a worker's cache."""
+        return f"block-{self.block_id}-{self.token}"
+
+
+@dataclass
+class BlockSolve:
+    """A block's answer to one ADMM round (what stays on the worker and what is sent back).
+
+    ``power`` (S,) MW and ``objective`` ($, the block's own cost) go to the coordinator;
+    ``cooling`` (n_b, S) W thermal, ``zone`` and ``wall`` (n_b, S+1) °C stay on the worker until
+    the final decision is collected. ``built``: this call built the block's solver (a new or lost worker).
+    """
+
+    block_id: int
+    status: str
+    power: np.ndarray | None
+    objective: float
+    iterations: int
+    seconds: float
+    built: bool
+    cooling: np.ndarray | None = None
+    zone: np.ndarray | None = None
+    wall: np.ndarray | None = None
+
+    def summary(self) -> BlockSolve:
+        """The part sent to the coordinator every round (no building-level data)."""
+        return BlockSolve(self.block_id, self.status, self.power, self.objective, self.iterations, self.seconds,
+                          self.built)
+
+
+class BlockSolver:
+    """One block's local MPC with the ADMM terms, built once, re-solved every round and window."""
+
+    def __init__(self, spec: BlockSpec) -> None:
+        self.spec = spec
+        self.qp = block_subproblem(spec)
+
+    def solve(self, window: dict, price: np.ndarray, rho: float, built: bool = False) -> BlockSolve:
+        """Solve with the block's window parameters, price (S,) $/MW and penalty ρ $/MW²."""
+        s = self.qp.solve(window, np.asarray(price, dtype=float).reshape(1, -1), rho)
+        if s.y is None:
+            return BlockSolve(self.spec.block_id, s.status.value, None, float("nan"), s.iterations, s.seconds, built)
+        return BlockSolve(self.spec.block_id, s.status.value, s.coupling, s.objective, s.iterations, s.seconds, built,
+                          cooling=self.qp.value(s, "cooling"), zone=self.qp.value(s, "zone"),
+                          wall=self.qp.value(s, "wall"))
+
+
+def block_subproblem(spec: BlockSpec) -> ProximalQP:
+    """The block's problem ``f_b + cᵀp + (ρ/2)‖p‖²`` (module docstring), transcribed once."""
+    cluster, S, w = spec.cluster, spec.n_slow, spec.weights
+    n = cluster.n_buildings
+    slow = TimeGrid(spec.slow_step, S)
+    ocp = OptimalControlProblem()
+    p = {
+        "initial_wall": ocp.parameter(n, 1, "initial_wall", value=np.full(n, 24.0)),
+        "initial_zone": ocp.parameter(n, 1, "initial_zone", value=np.full(n, 23.0)),
+        "ambient": ocp.parameter(1, S + 1, "ambient", value=np.full((1, S + 1), 30.0)),
+        "solar": ocp.parameter(n, S + 1, "solar", value=np.zeros((n, S + 1))),
+        "internal": ocp.parameter(n, S + 1, "internal", value=np.zeros((n, S + 1))),
+        "lower": ocp.parameter(n, S, "lower", value=np.full((n, S), 21.0)),
+        "upper": ocp.parameter(n, S, "upper", value=np.full((n, S), 25.0)),
+        "setpoint": ocp.parameter(n, S, "setpoint", value=np.full((n, S), 23.0)),
+        "plan": ocp.parameter(n, S, "plan", value=np.zeros((n, S))),
+    }
+    price = ocp.parameter(1, S, "price", value=np.zeros((1, S)))
+    inf = ca.DM.inf(n, S)
+    capacity = np.repeat(np.asarray(cluster.cooling_capacity)[:, None], S, axis=1)
+    wall = ocp.state(n, slow, "wall", lower=ca.horzcat(p["initial_wall"], -inf),
+                     upper=ca.horzcat(p["initial_wall"], inf), scale=10.0)
+    zone = ocp.state(n, slow, "zone", lower=ca.horzcat(p["initial_zone"], -inf),
+                     upper=ca.horzcat(p["initial_zone"], inf), scale=10.0)
+    cooling = ocp.control(n, slow, "cooling", lower=0.0, upper=capacity, scale=capacity)
+    ocp.dynamics(permuted_cluster_model(cluster), ca.vertcat(wall, zone), cooling,
+                 ca.vertcat(p["ambient"], p["solar"], p["internal"]), grid=slow, method="zoh", name="building_dynamics")
+    electric_mw = ca.DM(1.0 / (np.asarray(cluster.cop) * WATTS_PER_MW)).T  # (1, n) MW per W thermal
+    # the block's power as an explicit variable: the proximal term is then diagonal (on the cooling
+    # itself it would couple all the block's buildings in one dense block per step of the KKT system)
+    power = ocp.variable(1, S, "power", lower=0.0, scale=max(float(np.sum(capacity[:, 0] * electric_mw.full())), 1e-3))
+    ocp.subject_to(power == ca.mtimes(electric_mw, cooling), "block_power")
+    if w.comfort:
+        ocp.add_cost(w.comfort * ca.sumsqr(zone[:, 1:] - p["setpoint"]), "comfort")
+    if w.plan:
+        ocp.add_cost(w.plan * ca.sumsqr((cooling - p["plan"]) / ca.DM(capacity)), "plan")
+    if w.comfort_violation:
+        ocp.soft_bounded(p["lower"], zone[:, 1:], p["upper"], w.comfort_violation, scale=0.1, name="soft_comfort")
+    else:
+        ocp.bounded(p["lower"], zone[:, 1:], p["upper"], "comfort")
+    ocp.add_cost(ca.sum2(price * power), "admm_price")
+    return ProximalQP(ocp, power, "price", backend=spec.backend)
+
+
+@dataclass
+class GridSubproblem:
+    """The grid operator's problem (module docstring) and the symbols read from its solution."""
+
+    qp: ProximalQP
+    grid: MultiRateGrid
+    block_bus: np.ndarray
+    n_state: int
+    n_gen: int
+
+
+def grid_subproblem(grid_model: GridModel, grid: MultiRateGrid, block_bus: np.ndarray, *,
+                    weights: JointWeights | None = None, frequency_band_hz: float = 0.05,
+                    ramp_limit_mw_per_min: float | None = None, bdf_order: int = 2,
+                    backend: str = "clarabel") -> GridSubproblem:
+    """The grid operator's ``g(d) + cᵀd + (ρ/2)‖d‖²`` for blocks on buses ``block_bus`` (B,), built once.
+
+    The formulation is the joint QP's grid part: the block powers ``d`` (MW) summed per bus
+    (pu) form one explicit slow aggregate per bus, held over the fast sub-steps, in the bus balance.
+    """
+    net = grid_model.network
+    S, F, h_fast = grid.n_slow, grid.fast.n, grid.fast.step
+    B = len(block_bus)
+    ocp = OptimalControlProblem()
+    x0, u0, w0 = grid_model.operating_point()
+    q = {
+        "grid_initial": ocp.parameter(grid_model.model.n_x, 1, "grid_initial", value=x0),
+        "fixed_load": ocp.parameter(net.n_bus, F + 1, "fixed_load",
+                                    value=np.tile(w0[grid_model.fixed_load_disturbances][:, None], F + 1)),
+        "misc_load": ocp.parameter(net.n_bus, F + 1, "misc_load", value=np.zeros((net.n_bus, F + 1))),
+        "previous_power": ocp.parameter(net.n_gen, 1, "previous_power", value=u0[grid_model.mechanical_power_inputs]),
+    }
+    price = ocp.parameter(B, S, "price", value=np.zeros((B, S)))
+    nx = grid_model.model.n_x
+    state_scale = np.where(np.arange(nx) < grid_model.n_node, 0.1, 0.01)[:, None] * np.ones((1, F + 1))
+    infx = ca.DM.inf(nx, F)
+    grid_state = ocp.state(nx, grid.fast, "grid_state", lower=ca.horzcat(q["grid_initial"], -infx),
+                           upper=ca.horzcat(q["grid_initial"], infx), scale=state_scale)
+    pmin = np.array([g.pmin_mw for g in net.generators]) / net.base_mva
+    pmax = np.array([g.pmax_mw for g in net.generators]) / net.base_mva
+    power = ocp.control(net.n_gen, grid.fast, "mechanical_power", lower=np.repeat(pmin[:, None], F, axis=1),
+                        upper=np.repeat(np.minimum(pmax, 1e3)[:, None], F, axis=1))
+    demand = ocp.variable(B, S, "block_power", lower=0.0, scale=10.0)  # d, MW
+    rows = np.array([net.bus_index(int(b)) for b in block_bus])
+    to_bus_pu = sp.csr_array((np.full(B, 1.0 / net.base_mva), (rows, np.arange(B))), shape=(net.n_bus, B))
+    bus_hvac = ocp.variable(net.n_bus, S, "bus_hvac", lower=0.0, scale=0.1)
+    ocp.subject_to(bus_hvac == ca.mtimes(to_dm(to_bus_pu), demand), "bus_hvac_sum")
+    hvac_pu = grid.hold(bus_hvac)
+    bus_load = q["fixed_load"] + q["misc_load"] + ca.horzcat(hvac_pu[:, :1], hvac_pu)
+    n_b = grid_model.n_buildings
+    ocp.dynamics(grid_model.model, grid_state, ca.vertcat(power, ca.MX(n_b, F)),
+                 ca.vertcat(bus_load, ca.MX(n_b, F + 1)), grid=grid.fast, method="bdf", order=bdf_order,
+                 name="grid_dynamics")
+    if ramp_limit_mw_per_min is not None:
+        step_limit = ramp_limit_mw_per_min / net.base_mva * h_fast / 60.0
+        steps = ca.horzcat(power[:, :1] - q["previous_power"], ca.diff(power, 1, 1))
+        ocp.bounded(-step_limit, steps, step_limit, "ramp_limit")
+    w = JointWeights() if weights is None else weights
+    c2 = np.array([g.cost[0] if g.cost else 0.0 for g in net.generators])
+    c1 = np.array([g.cost[1] if g.cost else 0.0 for g in net.generators])
+    p_mw = power * net.base_mva
+    if w.generator_cost:
+        hours = h_fast / 3600.0
+        ocp.add_cost(w.generator_cost * hours * (ca.sum2(ca.sum1(ca.mtimes(ca.diag(ca.DM(c2)), p_mw * p_mw)))
+                                                 + ca.sum2(ca.sum1(ca.mtimes(ca.diag(ca.DM(c1)), p_mw)))),
+                     "generator_cost")
+    omega = grid_state[grid_model.bus_frequency_indices.tolist(), 1:]
+    to_hz = 1.0 / (2.0 * np.pi)
+    if w.frequency:
+        ocp.add_cost(w.frequency * ca.sumsqr(omega * to_hz), "frequency")
+    if w.angle_spread:
+        delta = grid_state[grid_model.bus_angle_indices.tolist(), 1:]
+        ocp.add_cost(w.angle_spread * ca.sumsqr(delta - ca.repmat(ca.sum1(delta) / net.n_bus, net.n_bus, 1)),
+                     "angle_spread")
+    if w.ramp:
+        steps_mw = ca.horzcat(power[:, :1] - q["previous_power"], ca.diff(power, 1, 1)) * net.base_mva
+        ocp.add_cost(w.ramp * ca.sumsqr(steps_mw), "ramp")
+    band = 2.0 * np.pi * frequency_band_hz
+    if w.frequency_violation:
+        ocp.soft_bounded(-band, omega, band, w.frequency_violation * to_hz, scale=0.01, name="soft_frequency")
+    ocp.add_cost(ca.sum1(ca.sum2(price * demand)), "admm_price")
+    # set up on each solve's own vectors: prices reach hundreds of $/MW in a stressed window, far from
+    # the declared defaults, and one setup is cheap next to the solve of the whole window's grid DAE
+    qp = ProximalQP(ocp, demand, "price", backend=backend, setup="per_solve")
+    return GridSubproblem(qp, grid, np.asarray(block_bus, dtype=int), nx, net.n_gen)
