@@ -332,7 +332,8 @@ class DistributedJointMPC:
         shapes = {"initial_wall": (n, 1), "initial_zone": (n, 1), "ambient": (1, S + 1), "solar": (n, S + 1),
                   "internal": (n, S + 1), "lower": (n, S), "upper": (n, S), "setpoint": (n, S), "plan": (n, S),
                   "grid_initial": (self.grid_model.model.n_x, 1), "fixed_load": (net.n_bus, F + 1),
-                  "misc_load": (net.n_bus, F + 1), "previous_power": (net.n_gen, 1)}
+                  "misc_load": (net.n_bus, F + 1), "previous_power": (net.n_gen, 1),
+                  "generator_limit": (net.n_gen, 1)}
         unknown = sorted(set(values) - set(shapes))
         if unknown:
             raise SccoptInputError(f"parameter {unknown[0]!r} is not a parameter of the joint problem; known: "

@@ -26,6 +26,7 @@ import scipy.sparse as sp
 
 from sccopt.buildings import BuildingCluster
 from sccopt.control.building_problem import permuted_cluster_model
+from sccopt.control.joint_grid_part import declare_grid_part
 from sccopt.control.joint_problem import JointWeights
 from sccopt.distributed.proximal import ProximalQP
 from sccopt.grid.swing import GridModel
@@ -36,7 +37,7 @@ from sccopt.ocp.problem import OptimalControlProblem
 BLOCK_PARAMETERS = ("initial_wall", "initial_zone", "ambient", "solar", "internal", "lower", "upper", "setpoint",
                     "plan")
 #: the window parameters of the grid operator
-GRID_PARAMETERS = ("grid_initial", "fixed_load", "misc_load", "previous_power")
+GRID_PARAMETERS = ("grid_initial", "fixed_load", "misc_load", "previous_power", "generator_limit")
 WATTS_PER_MW = 1.0e6
 
 
@@ -183,65 +184,17 @@ def grid_subproblem(grid_model: GridModel, grid: MultiRateGrid, block_bus: np.nd
     (pu) form one explicit slow aggregate per bus, held over the fast sub-steps, in the bus balance.
     """
     net = grid_model.network
-    S, F, h_fast = grid.n_slow, grid.fast.n, grid.fast.step
+    S = grid.n_slow
     B = len(block_bus)
     ocp = OptimalControlProblem()
-    x0, u0, w0 = grid_model.operating_point()
-    q = {
-        "grid_initial": ocp.parameter(grid_model.model.n_x, 1, "grid_initial", value=x0),
-        "fixed_load": ocp.parameter(net.n_bus, F + 1, "fixed_load",
-                                    value=np.tile(w0[grid_model.fixed_load_disturbances][:, None], F + 1)),
-        "misc_load": ocp.parameter(net.n_bus, F + 1, "misc_load", value=np.zeros((net.n_bus, F + 1))),
-        "previous_power": ocp.parameter(net.n_gen, 1, "previous_power", value=u0[grid_model.mechanical_power_inputs]),
-    }
     price = ocp.parameter(B, S, "price", value=np.zeros((B, S)))
-    nx = grid_model.model.n_x
-    state_scale = np.where(np.arange(nx) < grid_model.n_node, 0.1, 0.01)[:, None] * np.ones((1, F + 1))
-    infx = ca.DM.inf(nx, F)
-    grid_state = ocp.state(nx, grid.fast, "grid_state", lower=ca.horzcat(q["grid_initial"], -infx),
-                           upper=ca.horzcat(q["grid_initial"], infx), scale=state_scale)
-    pmin = np.array([g.pmin_mw for g in net.generators]) / net.base_mva
-    pmax = np.array([g.pmax_mw for g in net.generators]) / net.base_mva
-    power = ocp.control(net.n_gen, grid.fast, "mechanical_power", lower=np.repeat(pmin[:, None], F, axis=1),
-                        upper=np.repeat(np.minimum(pmax, 1e3)[:, None], F, axis=1))
     demand = ocp.variable(B, S, "block_power", lower=0.0, scale=10.0)  # d, MW
     rows = np.array([net.bus_index(int(b)) for b in block_bus])
     to_bus_pu = sp.csr_array((np.full(B, 1.0 / net.base_mva), (rows, np.arange(B))), shape=(net.n_bus, B))
-    bus_hvac = ocp.variable(net.n_bus, S, "bus_hvac", lower=0.0, scale=0.1)
-    ocp.subject_to(bus_hvac == ca.mtimes(to_dm(to_bus_pu), demand), "bus_hvac_sum")
-    hvac_pu = grid.hold(bus_hvac)
-    bus_load = q["fixed_load"] + q["misc_load"] + ca.horzcat(hvac_pu[:, :1], hvac_pu)
-    n_b = grid_model.n_buildings
-    ocp.dynamics(grid_model.model, grid_state, ca.vertcat(power, ca.MX(n_b, F)),
-                 ca.vertcat(bus_load, ca.MX(n_b, F + 1)), grid=grid.fast, method="bdf", order=bdf_order,
-                 name="grid_dynamics")
-    if ramp_limit_mw_per_min is not None:
-        step_limit = ramp_limit_mw_per_min / net.base_mva * h_fast / 60.0
-        steps = ca.horzcat(power[:, :1] - q["previous_power"], ca.diff(power, 1, 1))
-        ocp.bounded(-step_limit, steps, step_limit, "ramp_limit")
-    w = JointWeights() if weights is None else weights
-    c2 = np.array([g.cost[0] if g.cost else 0.0 for g in net.generators])
-    c1 = np.array([g.cost[1] if g.cost else 0.0 for g in net.generators])
-    p_mw = power * net.base_mva
-    if w.generator_cost:
-        hours = h_fast / 3600.0
-        ocp.add_cost(w.generator_cost * hours * (ca.sum2(ca.sum1(ca.mtimes(ca.diag(ca.DM(c2)), p_mw * p_mw)))
-                                                 + ca.sum2(ca.sum1(ca.mtimes(ca.diag(ca.DM(c1)), p_mw)))),
-                     "generator_cost")
-    omega = grid_state[grid_model.bus_frequency_indices.tolist(), 1:]
-    to_hz = 1.0 / (2.0 * np.pi)
-    if w.frequency:
-        ocp.add_cost(w.frequency * ca.sumsqr(omega * to_hz), "frequency")
-    if w.angle_spread:
-        delta = grid_state[grid_model.bus_angle_indices.tolist(), 1:]
-        ocp.add_cost(w.angle_spread * ca.sumsqr(delta - ca.repmat(ca.sum1(delta) / net.n_bus, net.n_bus, 1)),
-                     "angle_spread")
-    if w.ramp:
-        steps_mw = ca.horzcat(power[:, :1] - q["previous_power"], ca.diff(power, 1, 1)) * net.base_mva
-        ocp.add_cost(w.ramp * ca.sumsqr(steps_mw), "ramp")
-    band = 2.0 * np.pi * frequency_band_hz
-    if w.frequency_violation:
-        ocp.soft_bounded(-band, omega, band, w.frequency_violation * to_hz, scale=0.01, name="soft_frequency")
+    declare_grid_part(ocp, grid_model, grid, ca.mtimes(to_dm(to_bus_pu), demand),
+                      JointWeights() if weights is None else weights, frequency_band_hz=frequency_band_hz,
+                      ramp_limit_mw_per_min=ramp_limit_mw_per_min, bdf_order=bdf_order)
+    nx = grid_model.model.n_x
     ocp.add_cost(ca.sum1(ca.sum2(price * demand)), "admm_price")
     # set up on each solve's own vectors: prices reach hundreds of $/MW in a stressed window, far from
     # the declared defaults, and one setup is cheap next to the solve of the whole window's grid DAE

@@ -1,0 +1,134 @@
+"""The grid's part of the joint building–grid QP, declared into an OptimalControlProblem.
+
+Shared by the central joint QP (:func:`sccopt.control.joint_problem.joint_problem`) and the grid
+operator's ADMM subproblem (:func:`sccopt.distributed.subproblems.grid_subproblem`), so the two are
+the same problem term by term. It declares: the grid parameters (``grid_initial`` (n_x,),
+``fixed_load``, ``misc_load`` (n_bus, F+1) pu, ``previous_power`` (n_gen,) pu and
+``generator_limit`` (n_gen,) pu: each generator's available capacity, its ``pmax`` unless derated);
+the swing-DAE states on the fast points (Gear/BDF); the generators' mechanical powers on the fast
+intervals within ``[pmin, generator_limit]``; one explicit slow variable per bus for the buildings'
+HVAC electric power (equal to ``bus_hvac_source``, held over its fast sub-steps) in the bus
+balance; the optional ramp limit; the generator, frequency, angle-spread and ramp costs and the
+soft frequency band.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from sccopt.grid.swing import GridModel
+from sccopt.ocp.grid import MultiRateGrid
+from sccopt.ocp.problem import OptimalControlProblem
+
+
+@dataclass
+class GridPart:
+    """The symbols of the declared grid part.
+
+    Attributes
+    ----------
+    parameters : name → parameter (see the module docstring)
+    grid_state : (n_x, F+1) rad, rad/s; mechanical_power : (n_gen, F) pu
+    bus_hvac : (n_bus, S) pu per slow step; hvac_pu : (n_bus, F) held on the fast intervals
+    omega : (n_bus, F) bus frequency deviations at the fast points 1..F, rad/s
+    frequency_violation : (n_bus, F) slack of the soft band, rad/s (None without it)
+    """
+
+    parameters: dict[str, ca.MX]
+    grid_state: ca.MX
+    mechanical_power: ca.MX
+    bus_hvac: ca.MX
+    hvac_pu: ca.MX
+    omega: ca.MX
+    frequency_violation: ca.MX | None
+
+
+def soft_band(ocp: OptimalControlProblem, lower, expression: ca.MX, upper, weight: float, scale: float,
+              name: str) -> ca.MX:
+    """``lower − s ≤ expression ≤ upper + s`` with one slack ``s ≥ 0`` per entry, cost ``weight · Σ s``.
+
+    A value cannot lie below ``lower`` and above ``upper`` at once (``lower ≤ upper``), so one
+    slack per entry is the same penalty as a slack per side (:meth:`OptimalControlProblem.soft_bounded`)
+    with half the slack variables. ``scale``: the slack's nominal magnitude (K, rad/s).
+    """
+    rows, cols = expression.shape
+    slack = ocp.variable(rows, cols, f"{name}_violation", lower=0.0, scale=scale)
+    ocp.bounded(lower, expression + slack, np.inf, f"{name}_lower")
+    ocp.bounded(-np.inf, expression - slack, upper, f"{name}_upper")
+    ocp.add_cost(weight * ca.sum1(ca.sum2(slack)), name)
+    return slack
+
+
+def declare_grid_part(ocp: OptimalControlProblem, grid_model: GridModel, grid: MultiRateGrid,
+                      bus_hvac_source: ca.MX, weights, *, frequency_band_hz: float = 0.05,
+                      ramp_limit_mw_per_min: float | None = None, bdf_order: int = 2) -> GridPart:
+    """Declare the grid part (module docstring) into ``ocp``.
+
+    ``bus_hvac_source`` (n_bus, S): the buildings' HVAC electric power per bus and slow step, pu, as
+    an expression of the caller's variables; ``weights`` a :class:`~sccopt.control.joint_problem.JointWeights`
+    (its grid fields are used).
+    """
+    net = grid_model.network
+    S, F, h_fast = grid.n_slow, grid.fast.n, grid.fast.step
+    x0, u0, w0 = grid_model.operating_point()
+    pmin = np.array([g.pmin_mw for g in net.generators]) / net.base_mva
+    pmax = np.minimum(np.array([g.pmax_mw for g in net.generators]) / net.base_mva, 1e3)
+    q = {
+        "grid_initial": ocp.parameter(grid_model.model.n_x, 1, "grid_initial", value=x0),
+        "fixed_load": ocp.parameter(net.n_bus, F + 1, "fixed_load",
+                                    value=np.tile(w0[grid_model.fixed_load_disturbances][:, None], F + 1)),
+        "misc_load": ocp.parameter(net.n_bus, F + 1, "misc_load", value=np.zeros((net.n_bus, F + 1))),
+        "previous_power": ocp.parameter(net.n_gen, 1, "previous_power", value=u0[grid_model.mechanical_power_inputs]),
+        "generator_limit": ocp.parameter(net.n_gen, 1, "generator_limit", value=pmax),
+    }
+    # grid: states on the fast points, mechanical power on the fast intervals
+    nx = grid_model.model.n_x
+    state_scale = np.where(np.arange(nx) < grid_model.n_node, 0.1, 0.01)[:, None] * np.ones((1, F + 1))
+    infx = ca.DM.inf(nx, F)
+    grid_state = ocp.state(nx, grid.fast, "grid_state", lower=ca.horzcat(q["grid_initial"], -infx),
+                           upper=ca.horzcat(q["grid_initial"], infx), scale=state_scale)
+    power = ocp.control(net.n_gen, grid.fast, "mechanical_power", lower=np.repeat(pmin[:, None], F, axis=1),
+                        upper=ca.repmat(q["generator_limit"], 1, F))
+    # buildings' HVAC electric power summed per bus (an explicit slow variable, so that each fast
+    # bus-balance row references one aggregate instead of every building: a much sparser QP)
+    bus_hvac = ocp.variable(net.n_bus, S, "bus_hvac", lower=0.0, scale=0.1)
+    ocp.subject_to(bus_hvac == bus_hvac_source, "bus_hvac_sum")
+    hvac_pu = grid.hold(bus_hvac)  # (n_bus, F) on the fast intervals, pu
+    # implicit methods use w at the end of each interval: point j carries interval j-1's value
+    bus_load = q["fixed_load"] + q["misc_load"] + ca.horzcat(hvac_pu[:, :1], hvac_pu)
+    n_b = grid_model.n_buildings  # the model's per-building inputs are unused (zero): loads enter per bus
+    ocp.dynamics(grid_model.model, grid_state, ca.vertcat(power, ca.MX(n_b, F)),
+                 ca.vertcat(bus_load, ca.MX(n_b, F + 1)), grid=grid.fast, method="bdf", order=bdf_order,
+                 name="grid_dynamics")
+    steps = ca.horzcat(power[:, :1] - q["previous_power"], ca.diff(power, 1, 1))
+    if ramp_limit_mw_per_min is not None:
+        step_limit = ramp_limit_mw_per_min / net.base_mva * h_fast / 60.0
+        ocp.bounded(-step_limit, steps, step_limit, "ramp_limit")
+
+    w = weights
+    c2 = np.array([g.cost[0] if g.cost else 0.0 for g in net.generators])
+    c1 = np.array([g.cost[1] if g.cost else 0.0 for g in net.generators])
+    p_mw = power * net.base_mva
+    if w.generator_cost:
+        hours = h_fast / 3600.0
+        ocp.add_cost(w.generator_cost * hours * (ca.sum2(ca.sum1(ca.mtimes(ca.diag(ca.DM(c2)), p_mw * p_mw)))
+                                                 + ca.sum2(ca.sum1(ca.mtimes(ca.diag(ca.DM(c1)), p_mw)))),
+                     "generator_cost")
+    omega = grid_state[grid_model.bus_frequency_indices.tolist(), 1:]
+    to_hz = 1.0 / (2.0 * np.pi)
+    if w.frequency:
+        ocp.add_cost(w.frequency * ca.sumsqr(omega * to_hz), "frequency")
+    if w.angle_spread:
+        delta = grid_state[grid_model.bus_angle_indices.tolist(), 1:]
+        ocp.add_cost(w.angle_spread * ca.sumsqr(delta - ca.repmat(ca.sum1(delta) / net.n_bus, net.n_bus, 1)),
+                     "angle_spread")
+    if w.ramp:
+        ocp.add_cost(w.ramp * ca.sumsqr(steps * net.base_mva), "ramp")
+    slack = None
+    if w.frequency_violation:
+        band = 2.0 * np.pi * frequency_band_hz
+        slack = soft_band(ocp, -band, omega, band, w.frequency_violation * to_hz, 0.01, "soft_frequency")
+    return GridPart(q, grid_state, power, bus_hvac, hvac_pu, omega, slack)
