@@ -71,7 +71,11 @@ def format_grid_runs(grid: dict) -> list[str]:
                     [[name] + [f"{s['buses'][b]['max_abs_deviation_hz']:.4f}" for b in buses]
                      for name, s in grid.items()])
     for name, s in grid.items():
-        if "qp" in s:
+        if "qp" in s and "admm_blocks" in s["qp"]:
+            q = s["qp"]
+            lines.append(f"{name}: joint QP by ADMM over {q['admm_blocks']} blocks of buildings (docs/distributed.md), "
+                         f"set up in {q.get('build_time_s', float('nan')):.2f} s")
+        elif "qp" in s:
             q = s["qp"]
             lines.append(f"{name}: joint QP {q.get('variables', 0):,} variables, {q.get('rows', 0):,} rows, "
                          f"{q.get('nonzeros', 0):,} nonzeros, built in {q.get('build_time_s', float('nan')):.2f} s")

@@ -155,3 +155,23 @@ def test_a_users_cost_replaces_the_generator_cost(setting):
     assert user.mechanical_power[late, 0].mean() < base.mechanical_power[late, 0].mean() - 0.3  # pu
     assert user.mechanical_power[late, 0].min() >= 0.1 - 1e-6  # generator 1's pmin, 10 MW
     assert _deviation_hz(user)[late].max() < 0.05
+
+
+def test_an_unannounced_generator_derating_is_re_dispatched_at_the_next_window(setting):
+    from sccopt.sim.joint_loop import GeneratorDerating
+
+    scenario, setup, grid_model = setting
+    plant = BuildingPlant(scenario.cluster, setup.disturbances, scenario.plant_step)
+    derating = (GeneratorDerating(bus=2, capacity_mw=100.0, time_s=1600.0),)  # case9's gen 2 runs at ~163 MW
+    run, grid = simulate_joint(plant, GridPlant(grid_model), setup.forecaster(scenario.plant_step),
+                               JointMPC("joint"), setup.initial_state, 40, deratings=derating)
+    t = grid.time
+    deviation = _deviation_hz(grid).max(axis=1)
+    assert deviation[(t > 600) & (t < 1600)].max() < 0.01
+    assert deviation[(t > 1600) & (t <= 1800)].max() > 0.1  # ~63 MW lost until the next window
+    assert deviation[t > 2100].max() < 0.05  # the QP knows the limit from 1800 s and re-dispatches
+    assert grid.mechanical_power[t > 1800, 1].max() <= 1.0 + 0.01  # pu: gen 2 within its derated capacity
+    assert grid.settings["deratings"] == [{"bus": 2, "capacity_mw": 100.0, "time_s": 1600.0}]
+    # droop only under the same buildings: the deficit stays
+    droop = simulate_droop_response(run, plant, GridPlant(grid_model), deratings=derating)
+    assert np.abs(droop.bus_omega[droop.time > 2100]).max() / (2 * np.pi) > 0.1

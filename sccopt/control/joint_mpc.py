@@ -151,11 +151,12 @@ class JointMPC:
     # --- one window --------------------------------------------------------------------------------
 
     def values(self, measurement: Measurement, grid_state: np.ndarray, previous_power: np.ndarray,
-               fixed_load: np.ndarray) -> dict[str, np.ndarray]:
+               fixed_load: np.ndarray, generator_limit: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """The QP's parameter values (names of :func:`joint_problem`) for the window at ``measurement``.
 
         ``grid_state`` (n_x,) swing-model state; ``previous_power`` (n_gen,) pu; ``fixed_load``
-        (n_bus, F) pu known fixed bus load over each fast interval of the window.
+        (n_bus, F) pu known fixed bus load over each fast interval of the window;
+        ``generator_limit`` (n_gen,) pu known available capacity (None: every pmax).
         """
         S, F = self.window_steps, self.grid.fast.n
         if self.planner is not None:
@@ -180,7 +181,8 @@ class JointMPC:
         to_points = lambda a: np.hstack([a[:, :1], a])  # noqa: E731 - point j carries interval j-1
         return {**building, "plan": plan, "grid_initial": np.asarray(grid_state, dtype=float),
                 "fixed_load": to_points(np.asarray(fixed_load, dtype=float)), "misc_load": to_points(misc_pu),
-                "previous_power": np.asarray(previous_power, dtype=float)}
+                "previous_power": np.asarray(previous_power, dtype=float),
+                **({} if generator_limit is None else {"generator_limit": np.asarray(generator_limit, dtype=float)})}
 
     def window_problem(self, measurement: Measurement, grid_state: np.ndarray, previous_power: np.ndarray,
                        fixed_load: np.ndarray, scaled: bool = False):
@@ -191,10 +193,10 @@ class JointMPC:
         return t.sparse_problem(p, scaled=scaled)
 
     def decide(self, measurement: Measurement, grid_state: np.ndarray, previous_power: np.ndarray,
-               fixed_load: np.ndarray) -> JointDecision:
+               fixed_load: np.ndarray, generator_limit: np.ndarray | None = None) -> JointDecision:
         """Solve the window's QP; the first building step's cooling and its fast steps' power references."""
         started = wallclock.perf_counter()
-        values = self.values(measurement, grid_state, previous_power, fixed_load)
+        values = self.values(measurement, grid_state, previous_power, fixed_load, generator_limit)
         if self._admm is not None:
             return self._decide_admm(values, previous_power, started)
         solution = self.solver.solve(values)

@@ -30,7 +30,16 @@ def grid_plant_of(spec: ProblemSpec, grid_model: GridModel) -> GridPlant:
 
 def load_steps_of(spec: ProblemSpec) -> tuple[LoadStep, ...]:
     """The ``[[disturbance]]`` load steps (s from the start of the simulated period)."""
-    return tuple(LoadStep(bus=d["bus"], step_mw=d["step_mw"], time_s=d["time_s"]) for d in spec.disturbances)
+    return tuple(LoadStep(bus=d["bus"], step_mw=d["step_mw"], time_s=d["time_s"]) for d in spec.disturbances
+                 if d["kind"] == "load_step")
+
+
+def deratings_of(spec: ProblemSpec):
+    """The ``[[disturbance]]`` generator deratings (s from the start of the simulated period)."""
+    from sccopt.sim.joint_loop import GeneratorDerating
+
+    return tuple(GeneratorDerating(bus=d["bus"], capacity_mw=d["capacity_mw"], time_s=d["time_s"])
+                 for d in spec.disturbances if d["kind"] == "derating")
 
 
 def make_joint_controller(config: dict, spec: ProblemSpec, scheduler: str | None = None) -> JointMPC:
@@ -72,7 +81,7 @@ def make_joint_controller(config: dict, spec: ProblemSpec, scheduler: str | None
 def joint_first_window_problem(scenario, setup, config: dict, scaled: bool = False):
     """The canonical sparse QP (SI units) of a joint MPC's first window, and the controller."""
     from sccopt.control.base import Measurement
-    from sccopt.sim.joint_loop import fixed_load_of, initial_grid
+    from sccopt.sim.joint_loop import grid_events_of, initial_grid
 
     spec = scenario.spec
     grid_model = grid_model_of(spec)
@@ -81,7 +90,7 @@ def joint_first_window_problem(scenario, setup, config: dict, scaled: bool = Fal
     controller = make_joint_controller(config, spec)
     controller.reset(scenario.cluster, grid_model, forecaster, scenario.plant_step)
     x0, dispatch = initial_grid(plant, forecaster)
-    fixed = fixed_load_of(plant).intervals(0.0, controller.grid.fast.n, controller.fast_step)
+    fixed = grid_events_of(plant).intervals(0.0, controller.grid.fast.n, controller.fast_step)
     state = setup.initial_state
     measurement = Measurement(0.0, state[:, 1].copy(), state[:, 0].copy())
     problem = controller.window_problem(measurement, x0[: grid_model.model.n_x], dispatch, fixed, scaled)

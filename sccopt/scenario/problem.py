@@ -203,10 +203,14 @@ SECTIONS: dict[str, dict[str, Key]] = {
                                                             "frequency figures (the start-up transient)"),
     },
     "disturbance": {
-        "bus": Key("int", doc="bus number of the load step"),
-        "step_mw": Key("float", doc="load change, MW (+ = more load)"),
+        "kind": Key("str", default="load_step", choices=("load_step", "derating"),
+                    doc="'load_step': a bus's fixed load changes; 'derating': a bus's generators lose capacity"),
+        "bus": Key("int", doc="bus number (of the load, or of the derated generator)"),
+        "step_mw": Key("float", default=None, doc="load_step: load change, MW (+ = more load)"),
+        "capacity_mw": Key("float", default=None, low=0.0,
+                           doc="derating: the capacity left to each generator at the bus, MW"),
         "time_s": Key("float", default=0.0, low=0.0,
-                      doc="time of the step, s from the start of the simulated period (unannounced to the MPC)"),
+                      doc="time of the event, s from the start of the simulated period (unannounced to the MPC)"),
     },
 }
 
@@ -336,9 +340,17 @@ def _check_community(grid: dict | None, groups: list[dict], controllers: list[di
             raise ProblemFileError(f"buildings.group[{i}].bus = {g['bus']!r} is a generator bus; allowed: load "
                                    f"buses without generators {allowed}")
     for i, d in enumerate(disturbances):
+        needed, other = ("step_mw", "capacity_mw") if d["kind"] == "load_step" else ("capacity_mw", "step_mw")
+        if d[needed] is None:
+            raise ProblemFileError(f"disturbance[{i}].{needed} is missing; it is required for kind = {d['kind']!r}")
+        if d[other] is not None:
+            raise ProblemFileError(f"disturbance[{i}].{other} is not allowed for kind = {d['kind']!r}")
         if d["bus"] not in buses:
             raise ProblemFileError(f"disturbance[{i}].bus = {d['bus']!r} does not exist in {network.name}; "
                                    f"allowed: {buses}")
+        if d["kind"] == "derating" and d["bus"] not in generator_buses:
+            raise ProblemFileError(f"disturbance[{i}].bus = {d['bus']!r} has no generator; allowed for a derating: "
+                                   f"{generator_buses}")
     ratio = simulation["plant_step_s"] / grid["step_s"]
     if abs(ratio - round(ratio)) > 1e-9:
         raise ProblemFileError(f"grid.step_s = {grid['step_s']!r} does not divide simulation.plant_step_s = "

@@ -242,20 +242,20 @@ def run_scenario(scenario: Scenario, progress: bool | None = None, scheduler: st
         from sccopt.sim.joint_loop import simulate_droop_response, simulate_joint
 
         grid_model = community.grid_model_of(spec)
-        load_steps = community.load_steps_of(spec)
+        events = {"load_steps": community.load_steps_of(spec), "deratings": community.deratings_of(spec)}
     for config in spec.controllers:
         if config["type"] == "joint_mpc":
             controller = community.make_joint_controller(config, spec, scheduler)
             runs[controller.name], grid_runs[controller.name] = simulate_joint(
                 plant, community.grid_plant_of(spec, grid_model), setup.forecaster(step), controller,
-                setup.initial_state, scenario.n_steps, load_steps=load_steps, progress=progress)
+                setup.initial_state, scenario.n_steps, progress=progress, **events)
             continue
         controller = make_controller(config, spec.occupancy["threshold"])
         runs[controller.name] = simulate(cluster, plant, setup.forecaster(step), controller, setup.initial_state,
                                          scenario.n_steps, progress=progress)
         if spec.is_community:
             grid_runs[controller.name] = simulate_droop_response(
-                runs[controller.name], plant, community.grid_plant_of(spec, grid_model), load_steps=load_steps)
+                runs[controller.name], plant, community.grid_plant_of(spec, grid_model), **events)
 
     baseline = spec.report["baseline"] or next(
         (c["name"] for c in spec.controllers if c["type"] == "thermostat"), "")

@@ -29,14 +29,31 @@ from sccopt.sim.grid_plant import GridPlant
 from sccopt.sim.plant import BuildingPlant
 
 
+@dataclass(frozen=True)
+class GeneratorDerating:
+    """From ``time_s`` (s) on, the generator(s) at bus ``bus`` can give at most ``capacity_mw`` (MW)
+    each (an outage derating; unannounced: the MPC learns of it once it has happened)."""
+
+    bus: int
+    capacity_mw: float
+    time_s: float = 0.0
+
+
 @dataclass
-class FixedLoad:
-    """The network's fixed bus loads plus load steps (MW at ``time_s`` s from the start, unannounced)."""
+class GridEvents:
+    """The network's fixed bus loads, load steps and generator deratings over time.
+
+    ``base_pu`` (n_bus,) fixed loads; ``pmax_pu`` (n_gen,) capacities; load steps add MW at a bus
+    from their time on; deratings cap a bus's generators from their time on.
+    """
 
     base_pu: np.ndarray
+    pmax_pu: np.ndarray
     bus_index: dict[int, int]
+    generator_bus: np.ndarray
     base_mva: float
     load_steps: tuple[LoadStep, ...] = ()
+    deratings: tuple[GeneratorDerating, ...] = ()
 
     def intervals(self, t0: float, n: int, step: float, known_at: float | None = None) -> np.ndarray:
         """(n_bus, n) pu over the intervals ``[t0 + j step, t0 + (j+1) step)``; with ``known_at`` only
@@ -49,14 +66,32 @@ class FixedLoad:
             load[self.bus_index[s.bus]] += np.where(t >= s.time_s - 1e-9, s.step_mw / self.base_mva, 0.0)
         return load
 
+    def capacity(self, t0: float, n: int, step: float, known_at: float | None = None) -> np.ndarray:
+        """(n_gen, n) pu available capacity over the intervals from ``t0`` (``known_at``: as above)."""
+        t = t0 + np.arange(n) * step
+        cap = np.tile(self.pmax_pu[:, None], (1, n))
+        for d in self.deratings:
+            if known_at is not None and d.time_s > known_at:
+                continue
+            rows = self.generator_bus == d.bus
+            cap[rows] = np.where(t >= d.time_s - 1e-9, np.minimum(cap[rows], d.capacity_mw / self.base_mva),
+                                 cap[rows])
+        return cap
 
-def fixed_load_of(plant: GridPlant, load_steps=()) -> FixedLoad:
-    """The :class:`FixedLoad` of ``plant``'s network, with ``load_steps`` checked against its buses."""
+
+def grid_events_of(plant: GridPlant, load_steps=(), deratings=()) -> GridEvents:
+    """The :class:`GridEvents` of ``plant``'s network, with the events' buses checked against it."""
     net = plant.network
     for s in load_steps:
         net.bus_index(s.bus, what="load step bus")
+    generator_bus = np.array([g.bus for g in net.generators])
+    for d in deratings:
+        if d.bus not in generator_bus:
+            raise SccoptInputError(f"derating bus = {d.bus!r} has no generator; allowed: {sorted(set(generator_bus))}")
     base = plant.grid_model.operating_point()[2][plant.grid_model.fixed_load_disturbances]
-    return FixedLoad(base, {int(b): k for k, b in enumerate(net.bus_numbers)}, net.base_mva, tuple(load_steps))
+    pmax = np.minimum(np.array([g.pmax_mw for g in net.generators]) / net.base_mva, 1e3)
+    return GridEvents(base, pmax, {int(b): k for k, b in enumerate(net.bus_numbers)}, generator_bus, net.base_mva,
+                      tuple(load_steps), tuple(deratings))
 
 
 def _check_steps(plant_step: float, step: float, fast_step: float) -> tuple[int, int]:
@@ -78,6 +113,7 @@ def initial_grid(grid_plant: GridPlant, forecaster: Forecaster) -> tuple[np.ndar
 
 def simulate_joint(plant: BuildingPlant, grid_plant: GridPlant, forecaster: Forecaster, controller: JointMPC,
                    initial_state: np.ndarray, n_steps: int, *, load_steps: tuple[LoadStep, ...] = (),
+                   deratings: tuple[GeneratorDerating, ...] = (),
                    progress: bool | None = None) -> tuple[ControllerRun, GridResults]:
     """Run ``controller`` for ``n_steps`` plant steps (a whole number of building steps).
 
@@ -93,7 +129,7 @@ def simulate_joint(plant: BuildingPlant, grid_plant: GridPlant, forecaster: Fore
     started = wallclock.perf_counter()
     gm = grid_plant.grid_model
     controller.reset(cluster, gm, forecaster, plant.step)
-    fixed = fixed_load_of(grid_plant, load_steps)
+    events = grid_events_of(grid_plant, load_steps, deratings)
     misc_to_pu = gm.building_incidence / (grid_plant.network.base_mva * 1e6)
     hvac_to_pu = misc_to_pu / np.asarray(cluster.cop)[None, :]
     x0, dispatch = initial_grid(grid_plant, forecaster)
@@ -114,9 +150,10 @@ def simulate_joint(plant: BuildingPlant, grid_plant: GridPlant, forecaster: Fore
         k0 = w * per_slow
         t0 = k0 * plant.step
         measurement = Measurement(t0, state[:, 1].copy(), state[:, 0].copy())
-        known = fixed.intervals(t0, controller.grid.fast.n, h, known_at=t0)
-        decision = controller.decide(measurement, grid_plant.state[:n_x], previous, known)
-        true_load = fixed.intervals(t0, F_window, h)
+        known = events.intervals(t0, controller.grid.fast.n, h, known_at=t0)
+        limit = events.capacity(t0, 1, h, known_at=t0)[:, 0]
+        decision = controller.decide(measurement, grid_plant.state[:n_x], previous, known, limit)
+        true_load = events.intervals(t0, F_window, h)
         for j in range(per_slow):
             k = k0 + j
             zone[k], wall[k], cooling_out[k] = state[:, 1], state[:, 0], decision.cooling
@@ -124,10 +161,11 @@ def simulate_joint(plant: BuildingPlant, grid_plant: GridPlant, forecaster: Fore
             true_load[:, j * per_plant:(j + 1) * per_plant] += (misc_to_pu @ misc + hvac_to_pu @ decision.cooling
                                                                 )[:, None]
             state = plant.advance(state, decision.cooling, k)
-        X = grid_plant.advance(decision.power, true_load)
+        applied = np.minimum(decision.power, events.capacity(t0, F_window, h))  # a derated unit gives no more
+        X = grid_plant.advance(applied, true_load)
         grid_states += list(X.T)
-        references += list(decision.power.T)
-        previous = decision.power[:, -1]
+        references += list(applied.T)
+        previous = applied[:, -1]
     controller.close()
     run = ControllerRun(controller.name, np.arange(n_steps) * plant.step, zone, wall, cooling_out,
                         cooling_out / np.asarray(cluster.cop)[None, :], state, controller.step,
@@ -135,12 +173,13 @@ def simulate_joint(plant: BuildingPlant, grid_plant: GridPlant, forecaster: Fore
                         {k: np.asarray(v) for k, v in controller.diagnostics.items()})
     settings = {"mode": "joint_mpc", **{f"qp_{k}": v for k, v in controller.qp_size.items()},
                 "qp_build_time_s": controller.build_time}
-    grid = grid_results(grid_plant, np.array(grid_states), np.array(references), settings, load_steps)
+    grid = grid_results(grid_plant, np.array(grid_states), np.array(references), settings, load_steps, deratings)
     return run, grid
 
 
 def simulate_droop_response(run: ControllerRun, plant: BuildingPlant, grid_plant: GridPlant, *,
-                            load_steps: tuple[LoadStep, ...] = ()) -> GridResults:
+                            load_steps: tuple[LoadStep, ...] = (),
+                            deratings: tuple[GeneratorDerating, ...] = ()) -> GridResults:
     """The grid under ``run``'s building loads (HVAC electric + true miscellaneous), droop only.
 
     Generator references stay at the DC power-flow dispatch of the loads of the first plant step.
@@ -157,17 +196,17 @@ def simulate_droop_response(run: ControllerRun, plant: BuildingPlant, grid_plant
     building = to_pu @ (run.electric_power + misc).T  # (n_bus, T)
     x0, dispatch = grid_plant.equilibrium(building[:, 0])
     grid_plant.start(x0)
-    fixed = fixed_load_of(grid_plant, load_steps)
-    load = fixed.intervals(0.0, T * per_plant, h) + np.repeat(building, per_plant, axis=1)
-    reference = np.repeat(dispatch[:, None], T * per_plant, axis=1)
+    events = grid_events_of(grid_plant, load_steps, deratings)
+    load = events.intervals(0.0, T * per_plant, h) + np.repeat(building, per_plant, axis=1)
+    reference = np.minimum(np.repeat(dispatch[:, None], T * per_plant, axis=1), events.capacity(0.0, T * per_plant, h))
     X = grid_plant.advance(reference, load)
     states = np.vstack([x0[None, :], X.T])
     return grid_results(grid_plant, states, np.vstack([dispatch[None, :], reference.T]), {"mode": "droop_only"},
-                        load_steps)
+                        load_steps, deratings)
 
 
 def grid_results(grid_plant: GridPlant, states: np.ndarray, reference: np.ndarray, settings: dict,
-                 load_steps=()) -> GridResults:
+                 load_steps=(), deratings=()) -> GridResults:
     """Package plant states (K, n_state) and references (K, n_gen) as :class:`GridResults`."""
     gm, net = grid_plant.grid_model, grid_plant.network
     n_x = gm.model.n_x
@@ -181,5 +220,7 @@ def grid_results(grid_plant: GridPlant, states: np.ndarray, reference: np.ndarra
         electrical_power=grid_plant.electrical_power(states[:, :n_x].T).T, base_mva=net.base_mva,
         frequency_hz=net.frequency_hz, network_name=net.name,
         settings={"step_s": grid_plant.fast_step, "governors": bool(grid_plant.governed.size),
-                  "generator_cost": [list(g.cost) if g.cost else [0.0, 0.0, 0.0] for g in net.generators], **settings},
+                  "generator_cost": [list(g.cost) if g.cost else [0.0, 0.0, 0.0] for g in net.generators],
+                  "deratings": [{"bus": d.bus, "capacity_mw": d.capacity_mw, "time_s": d.time_s} for d in deratings],
+                  **settings},
         load_steps=[{"bus": s.bus, "step_mw": s.step_mw, "time_s": s.time_s} for s in load_steps])
