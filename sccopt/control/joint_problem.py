@@ -25,8 +25,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from sccopt.buildings import BuildingCluster
-from sccopt.control.building_problem import permuted_cluster_model
-from sccopt.control.joint_grid_part import declare_grid_part, soft_band
+from sccopt.control.joint_building_part import declare_building_part
+from sccopt.control.joint_grid_part import declare_grid_part
 from sccopt.errors import SccoptInputError
 from sccopt.grid.swing import GridModel
 from sccopt.ocp.grid import MultiRateGrid, to_dm
@@ -114,29 +114,9 @@ def joint_problem(cluster: BuildingCluster, grid_model: GridModel, grid: MultiRa
         raise SccoptInputError(f"the grid model connects {grid_model.n_buildings} buildings; the cluster has "
                                f"{cluster.n_buildings}")
     net = grid_model.network
-    n, S = cluster.n_buildings, grid.n_slow
     ocp = OptimalControlProblem()
-    p = {
-        "initial_wall": ocp.parameter(n, 1, "initial_wall", value=np.full(n, 24.0)),
-        "initial_zone": ocp.parameter(n, 1, "initial_zone", value=np.full(n, 23.0)),
-        "ambient": ocp.parameter(1, S + 1, "ambient", value=np.full((1, S + 1), 30.0)),
-        "solar": ocp.parameter(n, S + 1, "solar", value=np.zeros((n, S + 1))),
-        "internal": ocp.parameter(n, S + 1, "internal", value=np.zeros((n, S + 1))),
-        "lower": ocp.parameter(n, S, "lower", value=np.full((n, S), 21.0)),
-        "upper": ocp.parameter(n, S, "upper", value=np.full((n, S), 25.0)),
-        "setpoint": ocp.parameter(n, S, "setpoint", value=np.full((n, S), 23.0)),
-        "plan": ocp.parameter(n, S, "plan", value=np.zeros((n, S))),
-    }
-    inf = ca.DM.inf(n, S)
-    capacity = np.repeat(np.asarray(cluster.cooling_capacity)[:, None], S, axis=1)
-    wall = ocp.state(n, grid.slow, "wall", lower=ca.horzcat(p["initial_wall"], -inf),
-                     upper=ca.horzcat(p["initial_wall"], inf), scale=10.0)
-    zone = ocp.state(n, grid.slow, "zone", lower=ca.horzcat(p["initial_zone"], -inf),
-                     upper=ca.horzcat(p["initial_zone"], inf), scale=10.0)
-    cooling = ocp.control(n, grid.slow, "cooling", lower=0.0, upper=capacity, scale=capacity)
-    ocp.dynamics(permuted_cluster_model(cluster), ca.vertcat(wall, zone), cooling,
-                 ca.vertcat(p["ambient"], p["solar"], p["internal"]), grid=grid.slow, method="zoh",
-                 name="building_dynamics")
+    b = declare_building_part(ocp, cluster, grid.slow, weights)
+    cooling = b.cooling
 
     # the grid part (shared with the ADMM grid subproblem); HVAC electric power u / COP per bus, pu
     base_w = net.base_mva * 1e6
@@ -145,17 +125,5 @@ def joint_problem(cluster: BuildingCluster, grid_model: GridModel, grid: MultiRa
     g = declare_grid_part(ocp, grid_model, grid, ca.mtimes(to_dm(incidence), cooling), w,
                           frequency_band_hz=frequency_band_hz, ramp_limit_mw_per_min=ramp_limit_mw_per_min,
                           bdf_order=bdf_order)
-
-    # the building terms of the cost
-    if w.comfort:
-        ocp.add_cost(w.comfort * ca.sumsqr(zone[:, 1:] - p["setpoint"]), "comfort")
-    if w.plan:
-        ocp.add_cost(w.plan * ca.sumsqr((cooling - p["plan"]) / ca.DM(capacity)), "plan")
-    comfort_slack = None
-    if w.comfort_violation:
-        comfort_slack = soft_band(ocp, p["lower"], zone[:, 1:], p["upper"], w.comfort_violation, 0.1,
-                                  "soft_comfort")
-    else:
-        ocp.bounded(p["lower"], zone[:, 1:], p["upper"], "comfort")
-    return JointProblem(ocp, grid, wall, zone, cooling, g.grid_state, g.mechanical_power, g.hvac_pu, p, g.parameters,
-                        comfort_slack, g.frequency_violation)
+    return JointProblem(ocp, grid, b.wall, b.zone, cooling, g.grid_state, g.mechanical_power, g.hvac_pu, b.parameters,
+                        g.parameters, b.comfort_violation, g.frequency_violation)

@@ -25,7 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from sccopt.buildings import BuildingCluster
-from sccopt.control.building_problem import permuted_cluster_model
+from sccopt.control.joint_building_part import declare_building_part
 from sccopt.control.joint_grid_part import declare_grid_part
 from sccopt.control.joint_problem import JointWeights
 from sccopt.distributed.proximal import ProximalQP
@@ -122,43 +122,15 @@ class BlockSolver:
 def block_subproblem(spec: BlockSpec) -> ProximalQP:
     """The block's problem ``f_b + cᵀp + (ρ/2)‖p‖²`` (module docstring), transcribed once."""
     cluster, S, w = spec.cluster, spec.n_slow, spec.weights
-    n = cluster.n_buildings
-    slow = TimeGrid(spec.slow_step, S)
     ocp = OptimalControlProblem()
-    p = {
-        "initial_wall": ocp.parameter(n, 1, "initial_wall", value=np.full(n, 24.0)),
-        "initial_zone": ocp.parameter(n, 1, "initial_zone", value=np.full(n, 23.0)),
-        "ambient": ocp.parameter(1, S + 1, "ambient", value=np.full((1, S + 1), 30.0)),
-        "solar": ocp.parameter(n, S + 1, "solar", value=np.zeros((n, S + 1))),
-        "internal": ocp.parameter(n, S + 1, "internal", value=np.zeros((n, S + 1))),
-        "lower": ocp.parameter(n, S, "lower", value=np.full((n, S), 21.0)),
-        "upper": ocp.parameter(n, S, "upper", value=np.full((n, S), 25.0)),
-        "setpoint": ocp.parameter(n, S, "setpoint", value=np.full((n, S), 23.0)),
-        "plan": ocp.parameter(n, S, "plan", value=np.zeros((n, S))),
-    }
+    part = declare_building_part(ocp, cluster, TimeGrid(spec.slow_step, S), w)
+    cooling, capacity = part.cooling, part.capacity
     price = ocp.parameter(1, S, "price", value=np.zeros((1, S)))
-    inf = ca.DM.inf(n, S)
-    capacity = np.repeat(np.asarray(cluster.cooling_capacity)[:, None], S, axis=1)
-    wall = ocp.state(n, slow, "wall", lower=ca.horzcat(p["initial_wall"], -inf),
-                     upper=ca.horzcat(p["initial_wall"], inf), scale=10.0)
-    zone = ocp.state(n, slow, "zone", lower=ca.horzcat(p["initial_zone"], -inf),
-                     upper=ca.horzcat(p["initial_zone"], inf), scale=10.0)
-    cooling = ocp.control(n, slow, "cooling", lower=0.0, upper=capacity, scale=capacity)
-    ocp.dynamics(permuted_cluster_model(cluster), ca.vertcat(wall, zone), cooling,
-                 ca.vertcat(p["ambient"], p["solar"], p["internal"]), grid=slow, method="zoh", name="building_dynamics")
     electric_mw = ca.DM(1.0 / (np.asarray(cluster.cop) * WATTS_PER_MW)).T  # (1, n) MW per W thermal
     # the block's power as an explicit variable: the proximal term is then diagonal (on the cooling
     # itself it would couple all the block's buildings in one dense block per step of the KKT system)
     power = ocp.variable(1, S, "power", lower=0.0, scale=max(float(np.sum(capacity[:, 0] * electric_mw.full())), 1e-3))
     ocp.subject_to(power == ca.mtimes(electric_mw, cooling), "block_power")
-    if w.comfort:
-        ocp.add_cost(w.comfort * ca.sumsqr(zone[:, 1:] - p["setpoint"]), "comfort")
-    if w.plan:
-        ocp.add_cost(w.plan * ca.sumsqr((cooling - p["plan"]) / ca.DM(capacity)), "plan")
-    if w.comfort_violation:
-        ocp.soft_bounded(p["lower"], zone[:, 1:], p["upper"], w.comfort_violation, scale=0.1, name="soft_comfort")
-    else:
-        ocp.bounded(p["lower"], zone[:, 1:], p["upper"], "comfort")
     ocp.add_cost(ca.sum2(price * power), "admm_price")
     return ProximalQP(ocp, power, "price", backend=spec.backend)
 
