@@ -2,7 +2,8 @@
 
 Prints the wall time per simulated day (288 MPC steps at 5 min, plant at 60 s), per
 building-step, and the bare backend time (HiGHS update + solve inside the same run) with the
-ratio between them. Usage::
+ratio between them, and the process's CPU time (on this shared 2-core machine wall time above the
+CPU time means other processes held the cores). Usage::
 
     python benchmarks/cluster_day.py [--buildings 130] [--horizon-h 12] [--hours 24]
 """
@@ -64,10 +65,10 @@ def main(argv=None) -> None:
     controller = make_controller(spec.controllers[0])
     cluster = scenario.cluster
     plant = BuildingPlant(cluster, setup.disturbances, scenario.plant_step)
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     run = simulate(cluster, plant, setup.forecaster(scenario.plant_step), controller, setup.initial_state,
                    scenario.n_steps, progress=False)
-    wall = time.perf_counter() - t
+    wall, cpu = time.perf_counter() - t, time.process_time() - cpu
     d = run.diagnostics
     steps = d["solve_time"].size
     build = wall - d["solve_time"].sum()
@@ -77,7 +78,8 @@ def main(argv=None) -> None:
           f"({args.hours:g} h simulated); statuses: "
           f"{dict(zip(*np.unique(d['status'], return_counts=True), strict=True))}")
     print(f"wall time: {wall:.2f} s  -> {wall * day:.2f} s per simulated day "
-          f"({wall / (steps * cluster.n_buildings) * 1e3:.3f} ms per building-step)")
+          f"({wall / (steps * cluster.n_buildings) * 1e3:.3f} ms per building-step); CPU time of this process "
+          f"{cpu:.2f} s" + (" (wall well above it: other processes held the cores)" if wall > 1.2 * cpu else ""))
     print(f"bare backend time (HiGHS update + solve; the slowest block per step with workers): "
           f"{d['backend_time'].sum():.2f} s "
           f"(mean {d['backend_time'].mean() * 1e3:.1f} ms, "

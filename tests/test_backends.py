@@ -259,3 +259,83 @@ def test_docs_example_runs():
     assert blocks
     for block in blocks:
         exec(compile(block, "docs/backends.md", "exec"), {})
+
+
+def _stacked(problems):
+    """One LP of independent blocks (no row joins two of them), the truth solved by scipy's IPM."""
+    return sparse_problem(None, np.concatenate([p.q for p in problems]), sp.block_diag([p.A for p in problems],
+                          format="csc"), np.concatenate([p.l for p in problems]),
+                          np.concatenate([p.u for p in problems]), np.concatenate([p.lb for p in problems]),
+                          np.concatenate([p.ub for p in problems]), sum(p.offset for p in problems))
+
+
+def _linprog(problem):
+    from scipy.optimize import linprog
+
+    f = problem.lp_form()
+    res = linprog(f["c"], A_ub=f["A_in"], b_ub=f["b_in"], A_eq=f["A_eq"], b_eq=f["b_eq"],
+                  bounds=list(zip(f["lb"], f["ub"], strict=True)), method="highs-ipm")
+    return res.status, (res.fun + f["offset"] if res.status == 0 else None)
+
+
+def test_highs_starts_an_lp_of_independent_blocks_from_the_blocks_cold_bases(building):
+    from sccopt.backends.highs import Components
+
+    parts = [mpc_problem(building, start=96, n=72, x0=x0) for x0 in ((24.0, 23.5), (24.5, 23.2), (23.0, 22.5))]
+    whole = _stacked(parts)
+    assert Components.of(parts[0].A) is None  # one building: one block
+    assert Components.of(whole.A).count == 3
+    backend = get_backend("highs")
+    backend.setup(whole)
+    result = require_optimal(backend.solve())
+    assert result.info["block_start"] == 3
+    status, truth = _linprog(whole)
+    assert status == 0 and result.objective == pytest.approx(truth, rel=1e-7)
+    assert whole.violation(result.y) < 1e-6
+
+
+def test_highs_decides_a_warm_infeasibility_on_the_blocks_its_dual_ray_touches(building):
+    good = [mpc_problem(building, start=96, n=72), mpc_problem(building, start=96, n=72, x0=(24.5, 23.2))]
+    whole = _stacked(good)
+    nx = good[0].n_variables
+    lb, ub = whole.lb.copy(), whole.ub.copy()
+    lb[nx + 3:nx + 2 * 73:2], ub[nx + 3:nx + 2 * 73:2] = -12.0, -11.0  # 10-11 °C in the 2nd building: no way
+    bad = whole.with_vectors(lb=lb, ub=ub)
+    assert _linprog(bad)[0] == 2  # scipy agrees: infeasible
+    backend = get_backend("highs")
+    backend.setup(whole)
+    require_optimal(backend.solve())
+    backend.update(lb=bad.lb, ub=bad.ub)
+    infeasible = backend.solve()
+    assert infeasible.status is SolveStatus.INFEASIBLE
+    assert infeasible.info["cold_rerun"] is True and infeasible.info["cold_rerun_blocks"] >= 1
+    moved = _stacked([mpc_problem(building, start=97, n=72, x0=(24.1, 23.6)),
+                      mpc_problem(building, start=97, n=72, x0=(24.5, 23.1))])
+    backend.update(l=moved.l, u=moved.u, lb=moved.lb, ub=moved.ub)
+    again = require_optimal(backend.solve())  # from the basis kept after the infeasible step
+    assert again.objective == pytest.approx(_linprog(moved)[1], rel=1e-7)
+    cold = require_optimal(_solve("highs", moved))
+    assert again.iterations < cold.iterations / 2
+
+
+def test_highs_starts_from_a_given_basis(building):
+    problem = mpc_problem(building, start=96, n=144)
+    first = get_backend("highs")
+    first.setup(problem)
+    reference = require_optimal(first.solve())
+    columns, rows = first.basis()
+    assert np.count_nonzero(columns == 1) + np.count_nonzero(rows == 1) == problem.n_rows  # 1 = basic
+    second = get_backend("highs")
+    second.start_from_basis(columns, rows)
+    second.setup(problem)
+    result = require_optimal(second.solve())
+    assert result.iterations == 0 and reference.iterations > 20
+    assert result.objective == pytest.approx(_linprog(problem)[1], rel=1e-7)
+    third = get_backend("highs")
+    third.setup(problem)
+    third.start_from_basis(columns[:-1], rows)
+    with pytest.raises(SccoptInputError, match="start basis has"):
+        third.solve()
+    third.start_from_basis(np.full_like(columns, 9), rows)
+    with pytest.raises(SccoptInputError, match="status 9 is not a HiGHS basis status"):
+        third.solve()

@@ -135,3 +135,68 @@ def test_schedule_with_inverted_band_is_rejected():
     text = PROBLEM.format(days=0.1, extra="") + "[schedule]\noccupied_deadband_c = -1.0\n"
     with pytest.raises(SccoptInputError, match=r"schedule.occupied_deadband_c = -1.0 is not allowed"):
         parse_problem(text)
+
+
+@pytest.mark.parametrize("eliminate", [False, True], ids=["cooling_variables", "cooling_eliminated"])
+def test_soft_bound_problem_starts_from_the_hard_problems_basis(scenario_setup, eliminate):
+    from sccopt.control.base import ControlContext
+    from sccopt.control.building_problem import building_mpc_problem, soft_start_basis
+    from sccopt.ocp.grid import TimeGrid
+
+    scenario, setup = scenario_setup
+    controller = BuildingMPC("lp", horizon=3 * 3600.0)
+    controller.reset(ControlContext(scenario.cluster, scenario.plant_step, setup.forecaster(scenario.plant_step)))
+    state = setup.initial_state
+    good = controller.parameter_values(Measurement(0.0, state[:, 1].copy(), state[:, 0].copy()))
+    grid = TimeGrid(300.0, 36)
+    hard = building_mpc_problem(scenario.cluster, grid, eliminate_cooling=eliminate).ocp.solver("highs")
+    assert hard.solve(good).ok
+    soft_problem = building_mpc_problem(scenario.cluster, grid, soft_comfort_weight=1e3, eliminate_cooling=eliminate)
+    soft = soft_problem.ocp.solver("highs")
+    columns, rows = soft_start_basis(hard.transcription, soft.transcription, *hard.backend.basis())
+    assert np.count_nonzero(columns == 1) + np.count_nonzero(rows == 1) == soft.transcription.n_rows
+    soft.backend.start_from_basis(columns, rows)
+    seeded = soft.solve(good, require_optimal=True)
+    assert seeded.iterations <= 5  # the hard optimum is the soft one: (almost) nothing to do
+    too_warm = controller.parameter_values(Measurement(0.0, state[:, 1] + 6.0, state[:, 0].copy()))
+    assert not hard.solve(too_warm).ok
+    soft.backend.start_from_basis(*soft_start_basis(hard.transcription, soft.transcription, *hard.backend.basis()))
+    repaired = soft.solve(too_warm, require_optimal=True)
+    f = soft.transcription.sparse_problem(too_warm).lp_form()
+    res = linprog(f["c"], A_ub=f["A_in"], b_ub=f["b_in"], A_eq=f["A_eq"], b_eq=f["b_eq"],
+                  bounds=list(zip(f["lb"], f["ub"], strict=True)), method="highs-ipm")
+    assert res.status == 0
+    assert repaired.objective == pytest.approx(res.fun + f["offset"], rel=1e-6)
+    assert seeded.objective == pytest.approx(hard.solve(good).objective, rel=1e-9)
+
+
+def test_lp_with_cooling_eliminated_is_the_same_lp(scenario_setup):
+    from sccopt.control.base import ControlContext
+    from sccopt.control.building_problem import building_mpc_problem
+    from sccopt.ocp.grid import TimeGrid
+
+    scenario, setup = scenario_setup
+    controller = BuildingMPC("lp", horizon=3 * 3600.0)
+    controller.reset(ControlContext(scenario.cluster, scenario.plant_step, setup.forecaster(scenario.plant_step)))
+    state = setup.initial_state
+    values = controller.parameter_values(Measurement(0.0, state[:, 1].copy(), state[:, 0].copy()))
+    grid = TimeGrid(300.0, 36)
+    plain = building_mpc_problem(scenario.cluster, grid)
+    eliminated = building_mpc_problem(scenario.cluster, grid, eliminate_cooling=True)
+    t_plain, t_elim = plain.ocp.transcribe(), eliminated.ocp.transcribe()
+    n = scenario.cluster.n_buildings
+    assert t_plain.n_variables - t_elim.n_variables == n * grid.n and t_plain.n_rows == t_elim.n_rows
+    outcomes = []
+    for t in (t_plain, t_elim):  # each solved by scipy's interior point, not by the controller's HiGHS
+        f = t.sparse_problem(values).lp_form()
+        res = linprog(f["c"], A_ub=f["A_in"], b_ub=f["b_in"], A_eq=f["A_eq"], b_eq=f["b_eq"],
+                      bounds=list(zip(f["lb"], f["ub"], strict=True)), method="highs-ipm")
+        assert res.status == 0
+        outcomes.append(res.fun + f["offset"])
+    assert outcomes[1] == pytest.approx(outcomes[0], rel=1e-7)
+    solution = eliminated.ocp.solver("highs").solve(values, require_optimal=True)
+    cooling = np.asarray(solution.value(eliminated.cooling))
+    assert cooling.shape == (n, grid.n)
+    assert cooling.min() > -1e-3 and np.all(cooling <= scenario.cluster.cooling_capacity[:, None] * (1 + 1e-9) + 1e-3)
+    with pytest.raises(SccoptInputError, match="eliminate_cooling needs discretisation = 'zoh'"):
+        building_mpc_problem(scenario.cluster, grid, eliminate_cooling=True, discretisation="implicit_euler")

@@ -169,7 +169,7 @@ def test_exported_joint_window_qp_solves_to_the_controllers_objective_with_ipopt
     config = next(c for c in scenario.spec.controllers if c["name"] == "joint")
     in_process, _ = community.joint_first_window_problem(scenario, setup, config, scaled=True)
     # with the default monotone barrier Ipopt stops at its "acceptable level" 1.1e-3 above the optimum here
-    ipopt = solve_problem(qp, "ipopt", tol=1e-8, mu_strategy="adaptive")
+    ipopt = solve_problem(qp, "ipopt", tol=1e-8, mu_strategy="adaptive", acceptable_iter=0)
     clarabel = solve_problem(qp, "clarabel")
     assert ipopt.ok and not ipopt.info["acceptable"] and clarabel.ok
     si = lambda r: r.objective / qp.objective_scale  # noqa: E731

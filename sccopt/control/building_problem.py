@@ -73,13 +73,20 @@ def permuted_cluster_model(cluster: BuildingCluster) -> DescriptorModel:
 
 
 def building_mpc_problem(cluster: BuildingCluster, grid: TimeGrid, *, comfort_weight: float = 0.0,
-                         discretisation: str = "zoh", soft_comfort_weight: float | None = None) -> BuildingMPCProblem:
+                         discretisation: str = "zoh", soft_comfort_weight: float | None = None,
+                         eliminate_cooling: bool = False) -> BuildingMPCProblem:
     """Build the building MPC once.
 
     Cost: HVAC electric energy Σ_k Σ_l u_k^l h / COP^l in kWh (Eq. 8), plus
     ``comfort_weight`` · Σ (T_zone − T_d)² in K² (Eq. 9's γ; 0 gives the LP). With
     ``soft_comfort_weight`` the comfort bounds become soft (a linear penalty in kWh per K per
     step); otherwise they are hard variable bounds.
+
+    ``eliminate_cooling`` (ZOH only) solves each zone's ZOH equation for the cooling power,
+    ``u_k = (T_zone,k+1 − A_d,zone x_k − B_wd,zone w_k) / B_ud,zone``, so ``cooling`` becomes that
+    affine expression of the states, its bounds ``0 ≤ u_k ≤ capacity`` become rows
+    (``cooling_bounds``) and only the wall equations stay (``dynamics``): the same LP with a
+    third fewer columns (an exact substitution).
     """
     if not np.isfinite(comfort_weight) or comfort_weight < 0:
         raise SccoptInputError(f"comfort_weight (gamma) = {comfort_weight!r} is not allowed; a number >= 0 is required")
@@ -102,11 +109,14 @@ def building_mpc_problem(cluster: BuildingCluster, grid: TimeGrid, *, comfort_we
         zone_lower, zone_upper = ca.horzcat(initial_zone, -inf), ca.horzcat(initial_zone, inf)
     zone = ocp.state(n, grid, "zone", lower=zone_lower, upper=zone_upper, scale=10.0)
     capacity = np.asarray(cluster.cooling_capacity)
-    cooling = ocp.control(n, grid, "cooling", lower=0.0, upper=np.repeat(capacity[:, None], N, axis=1),
-                          scale=np.repeat(capacity[:, None], N, axis=1))
     model = permuted_cluster_model(cluster)
-    ocp.dynamics(model, ca.vertcat(wall, zone), cooling, ca.vertcat(ambient, solar, internal), grid=grid,
-                 method=discretisation)
+    disturbances = ca.vertcat(ambient, solar, internal)
+    if eliminate_cooling:
+        cooling = _cooling_from_zone_equations(ocp, model, wall, zone, disturbances, grid, capacity, discretisation)
+    else:
+        cooling = ocp.control(n, grid, "cooling", lower=0.0, upper=np.repeat(capacity[:, None], N, axis=1),
+                              scale=np.repeat(capacity[:, None], N, axis=1))
+        ocp.dynamics(model, ca.vertcat(wall, zone), cooling, disturbances, grid=grid, method=discretisation)
     per_kwh = ca.DM(grid.step / (np.asarray(cluster.cop) * JOULES_PER_KWH)).T
     energy = ca.sum2(ca.mtimes(per_kwh, cooling))
     ocp.add_cost(energy, "energy")
@@ -116,3 +126,68 @@ def building_mpc_problem(cluster: BuildingCluster, grid: TimeGrid, *, comfort_we
         ocp.soft_bounded(lower, zone[:, 1:], upper, soft_comfort_weight, name="soft_comfort")
     return BuildingMPCProblem(ocp, grid, wall, zone, cooling, initial_wall, initial_zone, ambient, solar, internal,
                               lower, upper, setpoint, energy)
+
+
+def _cooling_from_zone_equations(ocp, model, wall, zone, disturbances, grid, capacity, discretisation) -> ca.MX:
+    """Cooling as the affine expression the zone ZOH equations give; wall equations and bounds as rows."""
+    from sccopt.ocp.discretisation import ZeroOrderHold
+
+    if discretisation != "zoh":
+        raise SccoptInputError(f"eliminate_cooling needs discretisation = 'zoh'; {discretisation!r} was given")
+    n = wall.shape[0]
+    a_d, b_u, b_w = ZeroOrderHold().discrete_matrices(model, grid.step)  # sparse casadi.DM
+    gain = sp.csr_array(b_u[n:, :].sparse())  # K per W of each zone's cooling over one step
+    diagonal = gain.diagonal()
+    if gain.nnz != np.count_nonzero(diagonal) or np.any(diagonal == 0):
+        raise SccoptInputError("eliminate_cooling needs each zone to be driven by its own cooling only")
+    states = ca.vertcat(wall, zone)
+    free = ca.mtimes(a_d[n:, :], states[:, :-1]) + ca.mtimes(b_w[n:, :], disturbances[:, :-1])
+    cooling = ca.mtimes(ca.DM(sp.csc_matrix(sp.diags_array(1.0 / diagonal))), zone[:, 1:] - free)
+    wall_next = (ca.mtimes(a_d[:n, :], states[:, :-1]) + ca.mtimes(b_u[:n, :], cooling)
+                 + ca.mtimes(b_w[:n, :], disturbances[:, :-1]))
+    ocp.bounded(0.0, wall[:, 1:] - wall_next, 0.0, name="dynamics")
+    ocp.bounded(0.0, cooling, np.repeat(capacity[:, None], grid.n, axis=1), name="cooling_bounds")
+    return cooling
+
+
+def soft_start_basis(hard, soft, column_status: np.ndarray, row_status: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A simplex basis of the soft-bound problem from one of the hard-bound problem (HiGHS codes).
+
+    ``hard`` and ``soft`` are the two problems' transcriptions (same buildings and grid;
+    ``soft`` built with ``soft_comfort_weight``). Shared variables and the dynamics rows keep
+    their status, the slacks are nonbasic at 0, and a zone temperature that sat on a comfort
+    bound becomes basic while its soft-bound row sits on that bound instead; the other soft rows
+    are basic. The basis has as many basic entries as ``soft`` has rows, and it is dual feasible
+    if the penalty exceeds the hard problem's comfort multipliers, so the dual simplex only has
+    to repair the steps that violate a bound.
+    """
+    from sccopt.backends.highs import BASIC, LOWER, UPPER
+
+    for old, new in ((hard.variable_slices, soft.variable_slices), (hard.row_slices, soft.row_slices)):
+        for name in old.keys() & new.keys():
+            if _size(old[name]) != _size(new[name]):
+                raise SccoptInputError(f"soft_start_basis: {name!r} differs between the two problems; both must "
+                                       "have the same buildings, grid and formulation (eliminate_cooling)")
+    columns = np.full(soft.n_variables, LOWER, dtype=np.int8)
+    for name, part in soft.variable_slices.items():
+        if name in hard.variable_slices:
+            columns[part] = column_status[hard.variable_slices[name]]
+    rows = np.full(soft.n_rows, BASIC, dtype=np.int8)
+    for name, parts in soft.row_slices.items():
+        for i, part in enumerate(hard.row_slices.get(name, ())):
+            rows[parts[i]] = row_status[part]
+    zone = soft.variable_slices["zone"]
+    n_b = next(v for v in soft.ocp.variables if v.name == "zone").shape[0]
+    later = np.arange(zone.start + n_b, zone.stop)  # the bounded points 1..N, in the soft rows' order
+    status = columns[later]
+    for side, code in (("soft_comfort_lower", LOWER), ("soft_comfort_upper", UPPER)):
+        if side in soft.row_slices:
+            on_bound = status == code
+            rows[soft.row_slices[side][0].start + np.flatnonzero(on_bound)] = code
+    columns[later[(status == LOWER) | (status == UPPER)]] = BASIC
+    return columns, rows
+
+
+def _size(part) -> int:
+    parts = part if isinstance(part, list) else [part]
+    return sum(p.stop - p.start for p in parts)

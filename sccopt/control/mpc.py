@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sccopt.control.base import ControlContext, Controller, Measurement
+from sccopt.control.forecast_values import building_window_values
 from sccopt.control.mpc_block import MPCBlock, MPCBlockSettings, start_workers
 from sccopt.errors import SccoptInputError
 
@@ -33,7 +34,8 @@ class BuildingMPC(Controller):
     step : s, control step (default 300)
     comfort_weight : γ of Eq. 9 in kWh/K² per step and building; 0 gives the LP-MPC
     backend : backend name or solver profile (default HiGHS; e.g. "osqp" for the QP)
-    backend_options : options passed to the backend
+    backend_options : options passed to the backend (the LP on HiGHS defaults to Dantzig pricing,
+        ``simplex_dual_edge_weight_strategy = 0``; :data:`sccopt.control.mpc_block.HIGHS_DEFAULTS`)
     fallback_weight : penalty of the soft-bound fallback, kWh per K per step and building
     discretisation : name of the discretisation ("zoh" is exact for the RC model)
     workers : processes the buildings are split over (1: one problem in this process)
@@ -95,22 +97,7 @@ class BuildingMPC(Controller):
         step of the interval ``(t_{k-1}, t_k]``), so that a schedule change at a point does not
         relax the interval before it.
         """
-        forecaster = self.context.forecaster
-        f = forecaster.window(measurement.time, self.n_steps + 1, self.step)
-        n = measurement.zone_temperature.size
-        late = measurement.time + self.step - forecaster.plant_step
-        bounds = forecaster.window(late, self.n_steps, self.step).comfort
-        row = lambda v: np.broadcast_to(np.asarray(v, dtype=float), (n, self.n_steps))  # noqa: E731
-        return {
-            "initial_wall": measurement.wall_temperature,
-            "initial_zone": measurement.zone_temperature,
-            "ambient": f.ambient_temperature[None, :],
-            "solar": f.solar_gain.T,
-            "internal": f.internal_gain.T,
-            "lower": row(bounds.lower),
-            "upper": row(bounds.upper),
-            "setpoint": row(bounds.setpoint),
-        }
+        return building_window_values(self.context.forecaster, measurement, self.n_steps, self.step)
 
     def compute(self, measurement: Measurement) -> np.ndarray:
         started = time.perf_counter()
@@ -131,9 +118,14 @@ class BuildingMPC(Controller):
         return np.maximum(np.concatenate([r["cooling"] for r in results]), 0.0)
 
     def first_step_problem(self, measurement: Measurement):
-        """The canonical sparse LP/QP (SI units) of the whole cluster at ``measurement``."""
-        block = self._blocks[0] if len(self._blocks) == 1 else MPCBlock(self.context.cluster, self.settings(),
-                                                                       self.name)
+        """The canonical sparse LP/QP (SI units) of the whole cluster at ``measurement``.
+
+        Cooling is a variable here (the plain formulation), also where the controller solves the same
+        LP with cooling eliminated (:class:`~sccopt.control.mpc_block.MPCBlock`).
+        """
+        block = self._blocks[0] if len(self._blocks) == 1 else None
+        if block is None or block.eliminates_cooling:
+            block = MPCBlock(self.context.cluster, self.settings(), self.name, plain=True)
         return block.sparse_problem(self.parameter_values(measurement))
 
 

@@ -11,11 +11,13 @@ import multiprocessing as mp
 import traceback
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
+import scipy.sparse as sp
 
 from sccopt.backends.base import SolveError
 from sccopt.buildings import BuildingCluster
-from sccopt.control.building_problem import building_mpc_problem
+from sccopt.control.building_problem import building_mpc_problem, soft_start_basis
 from sccopt.errors import SccoptError
 from sccopt.ocp.grid import TimeGrid
 
@@ -33,17 +35,33 @@ class MPCBlockSettings:
     fallback_weight: float
 
 
-class MPCBlock:
-    """The MPC of a set of buildings, solved in this process."""
+#: HiGHS options the building LP gets unless the caller sets them: Dantzig pricing in the dual
+#: simplex (130 buildings, 12 h: the same iterations as steepest edge, 4-7 % less time per day,
+#: as the edge weights' extra FTRAN is skipped)
+HIGHS_DEFAULTS = {"simplex_dual_edge_weight_strategy": 0}
 
-    def __init__(self, cluster: BuildingCluster, settings: MPCBlockSettings, name: str) -> None:
+
+class MPCBlock:
+    """The MPC of a set of buildings, solved in this process.
+
+    The LP on HiGHS with ZOH is solved with the cooling eliminated through the zone equations
+    (``building_mpc_problem(..., eliminate_cooling=True)``: the same LP, a third fewer columns,
+    12 % less HiGHS time per step on 130 buildings and 12 h); ``plain=True`` keeps cooling as
+    variables whatever the backend (the formulation :meth:`sparse_problem` exports).
+    """
+
+    def __init__(self, cluster: BuildingCluster, settings: MPCBlockSettings, name: str, *, plain: bool = False) -> None:
         self.cluster, self.settings, self.name = cluster, settings, name
         self.grid = TimeGrid(settings.step, settings.n_steps)
+        #: True if the LP is solved with cooling eliminated (not the exported formulation)
+        self.eliminates_cooling = not plain and self._lp_on_highs() and settings.discretisation == "zoh"
         self.problem = building_mpc_problem(cluster, self.grid, comfort_weight=settings.comfort_weight,
-                                            discretisation=settings.discretisation)
-        self.solver = self.problem.ocp.solver(settings.backend, **settings.backend_options)
+                                            discretisation=settings.discretisation,
+                                            eliminate_cooling=self.eliminates_cooling)
+        self.solver = self.problem.ocp.solver(settings.backend, **self._options())
         self._fallback = None
         self._pending = None
+        self._plans: dict[int, AffinePlan] = {}
 
     def solve(self, values: dict[str, np.ndarray], time: float = 0.0) -> dict:
         """Solve one step; on an infeasible step solve the soft-bound version instead."""
@@ -52,13 +70,14 @@ class MPCBlock:
         if not solution.ok:
             first = solution
             problem, solver = self._fallback_solver()
+            self._seed_fallback(solver)
             solution = solver.solve(values)
             fallback = True
             if not solution.ok:
                 raise SolveError(f"controller {self.name!r} at t = {time:.0f} s: the step ended "
                                  f"{first.status.value} and the soft-bound fallback ended {solution.status.value} "
                                  f"({solution.backend_status!r})", solution.result)
-        plan = solution.value(problem.cooling)
+        plan = self._plan(problem, solution)
         return {"cooling": plan[:, 0], "plan": plan, "status": solution.status.value,
                 "iterations": solution.iterations, "backend_time": solution.timings["backend"],
                 "objective": solution.objective, "fallback": fallback}
@@ -78,13 +97,53 @@ class MPCBlock:
         t = self.solver.transcription
         return t.sparse_problem(t.parameter_vector(values))
 
+    def _lp_on_highs(self) -> bool:
+        return self.settings.backend == "highs" and self.settings.comfort_weight == 0
+
+    def _options(self) -> dict:
+        s = self.settings
+        return {**HIGHS_DEFAULTS, **s.backend_options} if self._lp_on_highs() else dict(s.backend_options)
+
+    def _plan(self, problem, solution) -> np.ndarray:
+        """The (n, N) cooling plan, W thermal; an eliminated cooling through its affine map, built once."""
+        if not self.eliminates_cooling:
+            return solution.value(problem.cooling)
+        if id(problem) not in self._plans:
+            self._plans[id(problem)] = AffinePlan(problem.cooling, solution.transcription)
+        return self._plans[id(problem)](solution.y, solution.p)
+
+    def _seed_fallback(self, solver) -> None:
+        """Start the soft-bound solve from the hard problem's last basis (HiGHS only), not cold."""
+        basis = getattr(self.solver.backend, "basis", lambda: None)()
+        if basis is not None and hasattr(solver.backend, "start_from_basis"):
+            solver.backend.start_from_basis(*soft_start_basis(self.solver.transcription, solver.transcription,
+                                                              *basis))
+
     def _fallback_solver(self):
         if self._fallback is None:
             s = self.settings
             problem = building_mpc_problem(self.cluster, self.grid, comfort_weight=s.comfort_weight,
-                                           discretisation=s.discretisation, soft_comfort_weight=s.fallback_weight)
-            self._fallback = (problem, problem.ocp.solver(s.backend, **s.backend_options))
+                                           discretisation=s.discretisation, soft_comfort_weight=s.fallback_weight,
+                                           eliminate_cooling=self.eliminates_cooling)
+            self._fallback = (problem, problem.ocp.solver(s.backend, **self._options()))
         return self._fallback
+
+
+class AffinePlan:
+    """``expression(y, p) = J_y y + J_p p + c`` for an expression affine in the decision vector and
+    parameters, as sparse matrices (a CasADi call of the expression took 9 ms per step; this 0.1 ms)."""
+
+    def __init__(self, expression: ca.MX, transcription) -> None:
+        t = transcription
+        flat = ca.vec(expression)
+        pieces = ca.Function("affine", [t.y, t.p], [ca.jacobian(flat, t.y), ca.jacobian(flat, t.p), flat])
+        j_y, j_p, c = pieces(np.zeros(t.n_variables), np.zeros(t.n_parameters))
+        self.j_y, self.j_p = sp.csr_array(j_y.sparse()), sp.csr_array(j_p.sparse())
+        self.c = np.asarray(c, dtype=float).ravel()
+        self.shape = expression.shape
+
+    def __call__(self, y: np.ndarray, p: np.ndarray) -> np.ndarray:
+        return (self.j_y @ y + self.j_p @ p + self.c).reshape(self.shape, order="F")
 
 
 class WorkerBlock:

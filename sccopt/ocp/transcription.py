@@ -57,7 +57,8 @@ class QuadraticMap:
             return float(self.function(p))
         if self.g is None:
             return self.c0
-        return float(self.c0 + self.g @ p + 0.5 * p @ (self.H @ p))
+        # einsum, not BLAS: a threaded ddot of ~10^5 entries took ms on a busy 2-core machine
+        return float(self.c0 + np.einsum("i,i->", self.g, p) + 0.5 * np.einsum("i,i->", p, self.H @ p))
 
 
 class Transcription:
