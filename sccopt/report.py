@@ -79,6 +79,7 @@ def _diagnostics(run) -> dict:
         "mean_solve_time_s": float(np.mean(d["solve_time"])),
         "max_solve_time_s": float(np.max(d["solve_time"])),
         "mean_backend_time_s": float(np.mean(d["backend_time"])) if "backend_time" in d else None,
+        "retried_steps": int(np.sum(np.asarray(d["retried"]))) if "retried" in d else None,
     }
 
 
@@ -179,7 +180,9 @@ def format_summary(summary: dict) -> str:
         if mpc:
             lines.append(f"{name}: {mpc['steps']} MPC steps, {mpc['non_optimal_steps']} not optimal, "
                          f"{mpc['fallback_steps']} soft-bound fallbacks, {mpc['mean_iterations']:.0f} iterations "
-                         f"and {1e3 * mpc['mean_solve_time_s']:.1f} ms per step (max {mpc['max_solve_time_s']:.2f} s)")
+                         f"and {1e3 * mpc['mean_solve_time_s']:.1f} ms per step (max {mpc['max_solve_time_s']:.2f} s)"
+                         + (f"; {mpc['retried_steps']} re-solved by the retry backend"
+                            if mpc.get("retried_steps") else ""))
     if "grid" in summary:
         from sccopt.report_grid import format_grid_runs
 

@@ -175,3 +175,17 @@ def test_an_unannounced_generator_derating_is_re_dispatched_at_the_next_window(s
     # droop only under the same buildings: the deficit stays
     droop = simulate_droop_response(run, plant, GridPlant(grid_model), deratings=derating)
     assert np.abs(droop.bus_omega[droop.time > 2100]).max() / (2 * np.pi) > 0.1
+
+
+def test_a_failed_window_is_retried_then_recorded_never_hidden(setting):
+    """A backend that stops after 2 iterations never ends optimal: the retry backend re-solves each
+    window (recorded); without a retry the fallback holds the references (recorded)."""
+    run, grid, _ = _run(setting, 3, backend_options={"max_iter": 2}, retry_backend="clarabel")
+    d = run.diagnostics
+    assert np.all(d["first_status"] == "iteration_limit") and np.all(d["retried"] == 1)
+    assert np.all(d["status"] == "optimal") and np.all(d["fallback"] == 0)
+    run, grid, _ = _run(setting, 3, backend_options={"max_iter": 2}, retry_backend=None)
+    d = run.diagnostics
+    assert np.all(d["status"] == "iteration_limit") and np.all(d["fallback"] == 1)
+    # references held at the initial dispatch in every window
+    assert np.allclose(grid.mechanical_power[1:, :] - grid.mechanical_power[1:2, :], 0.0, atol=0.05)

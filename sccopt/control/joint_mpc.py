@@ -7,9 +7,12 @@ generators' power references for its fast steps. An optional planner (a building
 occupancy-based LP-MPC with a 12-h horizon: the upper level) is re-solved first; the joint QP then
 takes the planner's comfort bounds and tracks its cooling plan. The QP is built once per run.
 
-A window whose QP does not end optimal is recorded (status, ``fallback = 1``) and the configured
-fallback applies: the planner's first cooling step (or the previous cooling without a planner)
-and the previous power references held — never a silently substituted solution.
+A window whose QP does not end optimal is re-solved once by ``retry_backend`` (default
+``clarabel_faer``: Clarabel with another direct solver, measured to succeed where the default
+ends ``AlmostSolved``), recorded (``first_status``, ``retried = 1``); if that fails too, the
+window is recorded (``status``, ``fallback = 1``) and the configured fallback applies: the
+planner's first cooling step (or the previous cooling without a planner) and the previous power
+references held — never a silently substituted solution.
 """
 
 from __future__ import annotations
@@ -57,6 +60,7 @@ class JointMPC:
     ramp_limit_mw_per_min : generator ramp limit, MW/min (None: none)
     bdf_order : Gear/BDF order of the grid discretisation
     backend, backend_options : QP backend (name or solver profile) and its options
+    retry_backend : backend or profile that re-solves a window whose QP did not end optimal (None: no retry)
     planner : building MPC of the upper level, or None (the QP then sees the schedule's bounds and
         tracks nothing)
     extra_cost : optional ``f(problem: JointProblem) -> None`` called once after the QP is declared and
@@ -81,6 +85,7 @@ class JointMPC:
     bdf_order: int = 2
     backend: str = DEFAULT_JOINT_BACKEND
     backend_options: dict = field(default_factory=dict)
+    retry_backend: str | None = "clarabel_faer"
     planner: object | None = None
     extra_cost: object | None = None
     coordination: str = "central"
@@ -131,6 +136,7 @@ class JointMPC:
             if self.extra_cost is not None:
                 self.extra_cost(self.problem)
             self.solver = self.problem.ocp.solver(self.backend, **self.backend_options)
+            self._retry = None
         self.build_time = wallclock.perf_counter() - started
         if self._admm is not None:
             self._qp_size = {"admm_blocks": int(self._admm.partition.n_blocks)}
@@ -200,6 +206,9 @@ class JointMPC:
         if self._admm is not None:
             return self._decide_admm(values, previous_power, started)
         solution = self.solver.solve(values)
+        first_status, retried = solution.status.value, 0
+        if not solution.ok and self.retry_backend is not None:
+            solution, retried = self._retry_solver().solve(values), 1
         n_fast = self.grid.fast_per_slow
         capacity = np.asarray(self.cluster.cooling_capacity)
         if solution.ok:
@@ -210,11 +219,19 @@ class JointMPC:
             power = np.repeat(np.asarray(previous_power, dtype=float)[:, None], n_fast, axis=1)
         self._cooling = cooling
         self.record(status=solution.status.value, backend_status=str(solution.backend_status),
-                    iterations=solution.iterations,
+                    first_status=first_status, retried=retried, iterations=solution.iterations,
                     solve_time=solution.timings["total"], backend_time=solution.timings["backend"],
                     objective=solution.objective, fallback=int(not solution.ok),
                     window_time=wallclock.perf_counter() - started)
         return JointDecision(cooling, power, solution.ok)
+
+    def _retry_solver(self):
+        """The retry backend on the same transcription (built on first use)."""
+        if self._retry is None:
+            from sccopt.ocp.solver import OCPSolver
+
+            self._retry = OCPSolver(self.solver.transcription, self.retry_backend)
+        return self._retry
 
     def _decide_admm(self, values: dict, previous_power: np.ndarray, started: float) -> JointDecision:
         """One window by ADMM; its configured fallback (if any) is recorded, never hidden."""

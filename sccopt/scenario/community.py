@@ -70,6 +70,7 @@ def make_joint_controller(config: dict, spec: ProblemSpec, scheduler: str | None
         backend=given("backend", DEFAULT_JOINT_BACKEND),
         backend_options=dict(given("backend_options", {})),
         planner=planner,
+        retry_backend=None if config["retry_backend"] == "none" else given("retry_backend", "clarabel_faer"),
         coordination=given("coordination", "central"),
         admm={k: tuple(v) if isinstance(v, list) else v for k, v in given("admm", {}).items()},
         scheduler=scheduler if scheduler is not None else config["scheduler"],

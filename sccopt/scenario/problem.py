@@ -23,7 +23,7 @@ CONTROLLER_TYPES = ("thermostat", "lp_mpc", "quadratic_mpc", "occupancy_lp_mpc",
 BUILDING_MPC_TYPES = ("lp_mpc", "quadratic_mpc", "occupancy_lp_mpc")
 MPC_KEYS = ("horizon_h", "gamma", "backend", "backend_options", "fallback_weight", "lookahead_h", "workers")
 JOINT_KEYS = ("window_steps", "planner", "weights", "frequency_band_hz", "ramp_limit_mw_per_min", "coordination",
-              "admm", "scheduler", "dask_workers", "block_size")
+              "admm", "scheduler", "dask_workers", "block_size", "retry_backend")
 #: keys of a joint_mpc controller that belong to building MPCs only (its planner carries them)
 NOT_JOINT = ("horizon_h", "gamma", "fallback_weight", "lookahead_h", "workers")
 
@@ -168,6 +168,9 @@ SECTIONS: dict[str, dict[str, Key]] = {
                                  doc="joint_mpc: soft band of every bus frequency, Hz (default 0.05)"),
         "ramp_limit_mw_per_min": Key("float", default=None, positive=True,
                                      doc="joint_mpc: generator ramp limit, MW/min (default none)"),
+        "retry_backend": Key("str", default=None,
+                             doc="joint_mpc: backend or profile that re-solves a window whose QP did not end optimal "
+                                 "(default clarabel_faer; 'none' for no retry)"),
         "coordination": Key("str", default=None, choices=("central", "admm"),
                             doc="joint_mpc: one central QP, or ADMM over blocks of buildings on Dask "
                                 "(docs/distributed.md); default central"),
