@@ -1,15 +1,21 @@
 """Benchmark: the joint building–grid QP of one window (Eq. 10) for communities on case9.
 
-For each community size: build time (declare + transcribe), then OSQP through sccopt (the
-profile ``osqp_joint`` unless ``--osqp`` names another): the first (cold) solve and warm
-re-solves with a new initial zone temperature each, against a bare persistent ``osqp.OSQP``
+For each community size: build time (declare + transcribe; the QP built with
+``implied_bounds=False``, the exact reformulation the ``osqp_joint`` profile is meant for), then OSQP
+through sccopt (the profile ``osqp_joint`` unless ``--osqp`` names another): the first (cold) solve
+and warm re-solves, against a bare persistent ``osqp.OSQP``
 object on the same exported scaled matrices with the same settings (set up once; per re-solve
 ``update(q, l, u)`` and ``solve``), measured in the same run. Clarabel through sccopt is solved on
 the same parameters for comparison and as the objective reference. Prints the growth exponent of
 the re-solve times against the number of buildings and whether the issue's targets are met.
-Usage::
+
+Re-solves (``--resolve``): ``next-window`` (default, an MPC step) starts each window from the
+reference solution one building step on (zones, walls, grid state, generator powers) with new
+seeded random gains, solar, loads and building plan; ``initial-zone`` changes only the initial
+zone temperature (the earlier, much easier measurement). Usage::
 
     python benchmarks/joint_window.py [--buildings 300 1000 2500] [--slow-steps 12] [--resolves 3]
+                                      [--resolve next-window|initial-zone]
 """
 
 from __future__ import annotations
@@ -68,40 +74,71 @@ def community(n: int, slow_steps: int):
     return cluster, grid_model, MultiRateGrid.from_steps(300.0, 10.0, slow_steps)
 
 
+def next_window(rng: np.random.Generator, cluster, grid_model, grid: MultiRateGrid, problem, previous=None) -> dict:
+    """Parameters of an MPC window: the state one building step into ``previous`` (a solution),
+    new random internal gains (W), solar (W), ambient (°C), building plan (W) and bus loads (pu)."""
+    n, S, F = cluster.n_buildings, grid.n_slow, grid.fast.n
+    x0, u0, w0 = grid_model.operating_point()
+    base = w0[grid_model.fixed_load_disturbances]
+    capacity = np.asarray(cluster.cooling_capacity)[:, None]
+    values = {"internal": rng.uniform(1.0e4, 4.0e4, (n, S + 1)), "solar": rng.uniform(0.0, 2.0e4, (n, S + 1)),
+              "ambient": 28.0 + rng.normal(0.0, 0.5, (1, S + 1)), "plan": rng.uniform(0.0, 0.5, (n, S)) * capacity,
+              "fixed_load": base[:, None] * (1.0 + 0.03 * rng.normal(size=(base.size, 1))) * np.ones((1, F + 1)),
+              "misc_load": (grid_model.building_incidence @ rng.uniform(2.0e4, 6.0e4, n) / 100e6)[:, None]
+              * np.ones((1, F + 1))}
+    if previous is not None:
+        fast = grid.fast_per_slow
+        values.update(initial_wall=previous.value(problem.wall)[:, 1], initial_zone=previous.value(problem.zone)[:, 1],
+                      grid_initial=previous.value(problem.grid_state)[:, fast],
+                      previous_power=previous.value(problem.mechanical_power)[:, fast - 1])
+    return values
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--buildings", type=int, nargs="+", default=[300, 1000, 2500])
     parser.add_argument("--slow-steps", type=int, default=12, help="5-min steps in the window (default 1 h)")
     parser.add_argument("--resolves", type=int, default=3, help="warm re-solves per size (median reported)")
     parser.add_argument("--osqp", default="osqp_joint", help="OSQP profile or backend name")
+    parser.add_argument("--resolve", choices=("next-window", "initial-zone"), default="next-window",
+                        help="what changes between re-solves (module docstring)")
     args = parser.parse_args(argv)
     profile = load_profile(args.osqp) if args.osqp != "osqp" else None
     settings = dict(OsqpBackend(**(profile.options if profile else {})).options)  # OSQP settings only
-    print(f"OSQP settings ({args.osqp}): " + ", ".join(f"{k}={v}" for k, v in sorted(settings.items())))
+    print(f"re-solves: {args.resolve}; OSQP settings ({args.osqp}): "
+          + ", ".join(f"{k}={v}" for k, v in sorted(settings.items())))
     sizes, osqp_times, clarabel_times, ratios = [], [], [], []
     for n in args.buildings:
         cluster, grid_model, grid = community(n, args.slow_steps)
         started = time.perf_counter()
-        problem = joint_problem(cluster, grid_model, grid)
+        problem = joint_problem(cluster, grid_model, grid, implied_bounds=False)
         solver = problem.solver(args.osqp)
         build = time.perf_counter() - started
         reference = problem.solver("clarabel")
         tr = solver.transcription
-        zones = 23.0 + 0.3 * np.sin(1.0 + np.arange(args.resolves + 1))  # a new initial state per solve
-        values = [{"initial_zone": np.full(n, z)} for z in zones]
-        first = solver.solve(values[0], require_optimal=True)
-        bare = BareOsqp(tr, tr.parameter_vector(values[0]), settings)
+        rng = np.random.default_rng(6)
+        if args.resolve == "next-window":
+            v = next_window(rng, cluster, grid_model, grid, problem)
+        else:
+            zones = 23.0 + 0.3 * np.sin(1.0 + np.arange(args.resolves + 1))  # a new initial state per solve
+            v = {"initial_zone": np.full(n, zones[0])}
+        first = solver.solve(v, require_optimal=True)
+        bare = BareOsqp(tr, tr.parameter_vector(v), settings)
         bare_first = bare.solve()
         again, again_bare, again_clarabel, errors = [], [], [], []
-        reference.solve(values[0], require_optimal=True)
-        for v in values[1:]:
+        c = reference.solve(v)
+        previous = c if c.ok else first
+        for k in range(args.resolves):
+            v = (next_window(rng, cluster, grid_model, grid, problem, previous)
+                 if args.resolve == "next-window" else {"initial_zone": np.full(n, zones[k + 1])})
             s = solver.solve(v, require_optimal=True)
             b = bare.solve(tr.parameter_vector(v))
-            c = reference.solve(v, require_optimal=True)
+            c = reference.solve(v)  # Clarabel fails now and then ("AlmostSolved", docs/joint.md): reported as nan
+            previous = c if c.ok else s
             again.append(s)
             again_bare.append(b)
             again_clarabel.append(c)
-            errors.append(abs(s.objective - c.objective) / abs(c.objective))
+            errors.append(abs(s.objective - c.objective) / abs(c.objective) if c.ok else np.nan)
         t_osqp = float(np.median([s.timings["total"] for s in again]))
         t_bare = float(np.median([b[0] for b in again_bare]))
         t_clarabel = float(np.median([c.timings["total"] for c in again_clarabel]))
@@ -116,7 +153,9 @@ def main(argv=None) -> None:
         print(f"      bare osqp:   setup + first {bare.setup_time + bare_first[0]:.3f} s ({bare_first[1]} it), "
               f"warm re-solve {t_bare:.3f} s ({bare_its} it); ratio sccopt/bare {t_osqp / t_bare:.2f}")
         print(f"      clarabel:    re-solve {t_clarabel:.3f} s ({again_clarabel[0].iterations} it); objective osqp vs "
-              f"clarabel: largest relative difference {max(errors):.1e}")
+              f"clarabel: largest relative difference {np.nanmax(errors):.1e} "
+              f"(clarabel failed {int(np.isnan(errors).sum())} "
+              f"of {len(errors)})")
         sizes.append(n)
         osqp_times.append(t_osqp)
         clarabel_times.append(t_clarabel)

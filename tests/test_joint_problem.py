@@ -140,3 +140,21 @@ def test_tighten_until_polished_must_be_a_tolerance():
     with pytest.raises(SccoptInputError, match="tighten_until_polished = 2"):
         get_backend("osqp", tighten_until_polished=2)
     assert get_backend("osqp_joint").tighten_floor == 1e-7
+
+
+@pytest.mark.parametrize("values", [None, WARM], ids=["nominal", "comfort binds"])
+def test_without_the_implied_hvac_bound_the_optimum_is_the_same_and_osqp_polishes(joint, values):
+    """``implied_bounds=False`` drops ``bus_hvac ≥ 0`` (implied by cooling ≥ 0): Clarabel on the original QP
+    is the reference; Clarabel and the OSQP profile on the reformulated QP agree with it."""
+    cluster, grid_model, grid, problem = joint
+    reformulated = joint_problem(cluster, grid_model, grid, implied_bounds=False)
+    t = reformulated.solver("clarabel").transcription
+    free = t.variable_slices["bus_hvac"]
+    assert np.all(np.isinf(t.sparse_problem().lb[free]))  # the bound is really gone
+    original = problem.solver("clarabel").solve(values, require_optimal=True)
+    again = reformulated.solver("clarabel").solve(values, require_optimal=True)
+    assert again.objective == pytest.approx(original.objective, rel=1e-6)  # Clarabel: gap 1e-8
+    osqp = reformulated.solver("osqp_joint").solve(values, require_optimal=True)
+    assert osqp.result.info["polish_status"] == 1
+    assert osqp.objective == pytest.approx(original.objective, rel=1e-4)
+    assert _dynamics_residual(osqp) < 1e-6

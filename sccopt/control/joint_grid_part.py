@@ -64,12 +64,16 @@ def soft_band(ocp: OptimalControlProblem, lower, expression: ca.MX, upper, weigh
 
 def declare_grid_part(ocp: OptimalControlProblem, grid_model: GridModel, grid: MultiRateGrid,
                       bus_hvac_source: ca.MX, weights, *, frequency_band_hz: float = 0.05,
-                      ramp_limit_mw_per_min: float | None = None, bdf_order: int = 2) -> GridPart:
+                      ramp_limit_mw_per_min: float | None = None, bdf_order: int = 2,
+                      hvac_lower_bound: bool = True) -> GridPart:
     """Declare the grid part (module docstring) into ``ocp``.
 
     ``bus_hvac_source`` (n_bus, S): the buildings' HVAC electric power per bus and slow step, pu, as
     an expression of the caller's variables; ``weights`` a :class:`~sccopt.control.joint_problem.JointWeights`
-    (its grid fields are used).
+    (its grid fields are used). ``hvac_lower_bound=False`` leaves out the bound ``bus_hvac ≥ 0``: an
+    exact reformulation only when ``bus_hvac_source`` is nonnegative by the caller's own constraints
+    (cooling ≥ 0 times a nonnegative incidence); the bound is then redundant, and at a bus without
+    buildings it duplicates the equality ``bus_hvac = 0`` (degenerate for OSQP's polishing).
     """
     net = grid_model.network
     S, F, h_fast = grid.n_slow, grid.fast.n, grid.fast.step
@@ -94,7 +98,7 @@ def declare_grid_part(ocp: OptimalControlProblem, grid_model: GridModel, grid: M
                         upper=ca.repmat(q["generator_limit"], 1, F))
     # buildings' HVAC electric power summed per bus (an explicit slow variable, so that each fast
     # bus-balance row references one aggregate instead of every building: a much sparser QP)
-    bus_hvac = ocp.variable(net.n_bus, S, "bus_hvac", lower=0.0, scale=0.1)
+    bus_hvac = ocp.variable(net.n_bus, S, "bus_hvac", lower=0.0 if hvac_lower_bound else -np.inf, scale=0.1)
     ocp.subject_to(bus_hvac == bus_hvac_source, "bus_hvac_sum")
     hvac_pu = grid.hold(bus_hvac)  # (n_bus, F) on the fast intervals, pu
     # implicit methods use w at the end of each interval: point j carries interval j-1's value

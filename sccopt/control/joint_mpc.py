@@ -132,7 +132,9 @@ class JointMPC:
                                              settings=AdmmSettings(**self.admm), scheduler=self.scheduler,
                                              n_workers=self.dask_workers, backend=self.backend)
         else:
-            self.problem = joint_problem(cluster, grid_model, self.grid, **options)
+            # OSQP's polishing fails on the implied bus_hvac >= 0 bound duplicated at buses without buildings
+            self.problem = joint_problem(cluster, grid_model, self.grid, **options,
+                                         implied_bounds="osqp" not in str(self.backend))
             if self.extra_cost is not None:
                 self.extra_cost(self.problem)
             self.solver = self.problem.ocp.solver(self.backend, **self.backend_options)

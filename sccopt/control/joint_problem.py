@@ -99,7 +99,8 @@ class JointProblem:
 
 def joint_problem(cluster: BuildingCluster, grid_model: GridModel, grid: MultiRateGrid, *,
                   weights: JointWeights = JointWeights(), frequency_band_hz: float = 0.05,
-                  ramp_limit_mw_per_min: float | None = None, bdf_order: int = 2) -> JointProblem:
+                  ramp_limit_mw_per_min: float | None = None, bdf_order: int = 2,
+                  implied_bounds: bool = True) -> JointProblem:
     """Build the joint QP of one window once; re-solve it with new parameters every slow step.
 
     Parameters set each window: ``initial_wall``, ``initial_zone`` (n_b,), ``ambient`` (1, S+1),
@@ -109,6 +110,10 @@ def joint_problem(cluster: BuildingCluster, grid_model: GridModel, grid: MultiRa
     ``previous_power`` (n_gen,) pu, ``generator_limit`` (n_gen,) pu available capacity (default
     pmax; lower it for a derated unit); S slow, F fast steps. The grid model's own building inputs
     are not used: building loads enter as per-bus aggregates (:mod:`sccopt.control.joint_grid_part`).
+
+    ``implied_bounds=False`` leaves out the bound ``bus_hvac ≥ 0``, implied by ``cooling ≥ 0``: the
+    same optimum, but no duplicated active constraint at buses without buildings (OSQP's polishing
+    fails on it; use it with ``"osqp_joint"``, docs/joint.md).
     """
     if grid_model.n_buildings != cluster.n_buildings:
         raise SccoptInputError(f"the grid model connects {grid_model.n_buildings} buildings; the cluster has "
@@ -124,6 +129,6 @@ def joint_problem(cluster: BuildingCluster, grid_model: GridModel, grid: MultiRa
     w = weights
     g = declare_grid_part(ocp, grid_model, grid, ca.mtimes(to_dm(incidence), cooling), w,
                           frequency_band_hz=frequency_band_hz, ramp_limit_mw_per_min=ramp_limit_mw_per_min,
-                          bdf_order=bdf_order)
+                          bdf_order=bdf_order, hvac_lower_bound=implied_bounds)
     return JointProblem(ocp, grid, b.wall, b.zone, cooling, g.grid_state, g.mechanical_power, g.hvac_pu, b.parameters,
                         g.parameters, b.comfort_violation, g.frequency_violation)
