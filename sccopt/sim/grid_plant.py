@@ -10,6 +10,8 @@ with no reference change it is the only frequency control (the "droop only" case
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from sccopt.errors import SccoptInputError
@@ -48,8 +50,6 @@ class GridPlant:
         generators' mechanical powers, pu (the reference bus's generator takes the extra load).
         """
         extra = np.asarray(building_load_pu, dtype=float).reshape(self.n_bus)
-        from dataclasses import replace
-
         buses = tuple(replace(b, pd_mw=b.pd_mw + extra[k] * self.network.base_mva)
                       for k, b in enumerate(self.network.buses))
         flow = dc_power_flow(replace(self.network, buses=buses))
@@ -80,6 +80,11 @@ class GridPlant:
         X = self.method.simulate(self.model, self.state, U, W, None, self.fast_step)
         self.state = X[:, -1].copy()
         return X[:, 1:]
+
+    @property
+    def building_to_bus_pu(self) -> np.ndarray:
+        """(n_bus, n) matrix: building powers in W → each bus's sum in pu."""
+        return self.grid_model.building_incidence / (self.network.base_mva * 1e6)
 
     # --- views of plant states -------------------------------------------------------------------
 

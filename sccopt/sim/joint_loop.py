@@ -105,10 +105,8 @@ def _check_steps(plant_step: float, step: float, fast_step: float) -> tuple[int,
 def initial_grid(grid_plant: GridPlant, forecaster: Forecaster) -> tuple[np.ndarray, np.ndarray]:
     """The grid's start: the DC power-flow equilibrium of the fixed loads plus the buildings' forecast
     miscellaneous load at t = 0 (HVAC off); returns ``(plant state, dispatch pu)``."""
-    gm = grid_plant.grid_model
-    misc_to_pu = gm.building_incidence / (grid_plant.network.base_mva * 1e6)
     misc0 = forecaster.window(0.0, 1, forecaster.plant_step).misc_electric_power[0]
-    return grid_plant.equilibrium(misc_to_pu @ misc0)
+    return grid_plant.equilibrium(grid_plant.building_to_bus_pu @ misc0)
 
 
 def simulate_joint(plant: BuildingPlant, grid_plant: GridPlant, forecaster: Forecaster, controller: JointMPC,
@@ -130,7 +128,7 @@ def simulate_joint(plant: BuildingPlant, grid_plant: GridPlant, forecaster: Fore
     gm = grid_plant.grid_model
     controller.reset(cluster, gm, forecaster, plant.step)
     events = grid_events_of(grid_plant, load_steps, deratings)
-    misc_to_pu = gm.building_incidence / (grid_plant.network.base_mva * 1e6)
+    misc_to_pu = grid_plant.building_to_bus_pu
     hvac_to_pu = misc_to_pu / np.asarray(cluster.cop)[None, :]
     x0, dispatch = initial_grid(grid_plant, forecaster)
     grid_plant.start(x0)
@@ -189,11 +187,9 @@ def simulate_droop_response(run: ControllerRun, plant: BuildingPlant, grid_plant
     if abs(per_plant - round(per_plant)) > 1e-9 or per_plant < 1:
         raise SccoptInputError(f"plant step {plant.step} s must be a whole multiple of the grid step {h} s")
     per_plant = int(round(per_plant))
-    gm = grid_plant.grid_model
     T = run.time.size
     misc = plant.disturbances.misc_electric_power[np.minimum(np.arange(T), plant.disturbances.time.size - 1)]
-    to_pu = gm.building_incidence / (grid_plant.network.base_mva * 1e6)
-    building = to_pu @ (run.electric_power + misc).T  # (n_bus, T)
+    building = grid_plant.building_to_bus_pu @ (run.electric_power + misc).T  # (n_bus, T)
     x0, dispatch = grid_plant.equilibrium(building[:, 0])
     grid_plant.start(x0)
     events = grid_events_of(grid_plant, load_steps, deratings)
