@@ -52,12 +52,6 @@ def plot_frequency_comparison(grid_runs: dict[str, GridResults], path: Path, ban
     ax.axhline(band_hz, color="red", linestyle="--", linewidth=1, label=f"±{band_hz:g} Hz")
     ax.set_yscale("log")
     ax.set_ylim(bottom=1e-6)
-    ax.set_xlabel("time (h)")
-    ax.set_ylabel("max over buses |Δf| (Hz)")
-    ax.set_title("Bus frequency deviation: joint MPC against buildings that ignore the grid (droop only)")
-    ax.grid(True, alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return plots.finish_figure(fig, ax, path, xlabel="time (h)", ylabel="max over buses |Δf| (Hz)",
+                               title="Bus frequency deviation: joint MPC against buildings that ignore the grid "
+                                     "(droop only)", legend_columns=1, legend_size=8)

@@ -19,6 +19,15 @@ from sccopt.errors import SccoptError, SccoptInputError
 from sccopt.ocp.canonical import SparseProblem
 
 
+def casadi_has_plugin(kind: str, plugin: str) -> bool:
+    """True if CasADi imports and has the ``kind`` ("conic" or "nlpsol") plugin ``plugin``."""
+    try:
+        import casadi as ca
+    except ImportError:
+        return False
+    return bool(ca.has_conic(plugin) if kind == "conic" else ca.has_nlpsol(plugin))
+
+
 class SolveStatus(enum.StrEnum):
     """Outcome of a solve, common to all backends (the backend's own status is kept too)."""
 

@@ -14,7 +14,7 @@ from typing import Any, ClassVar
 import numpy as np
 import scipy.sparse as sp
 
-from sccopt.backends.base import Backend, BackendResult, SolveStatus
+from sccopt.backends.base import Backend, BackendResult, SolveStatus, casadi_has_plugin
 from sccopt.errors import SccoptInputError
 from sccopt.ocp.canonical import SparseProblem
 
@@ -63,11 +63,7 @@ class CasadiConicBackend(Backend):
     @classmethod
     def available(cls) -> bool:
         """True if CasADi imports and has the plugin."""
-        try:
-            import casadi as ca
-        except ImportError:
-            return False
-        return bool(ca.has_conic(cls.plugin))
+        return casadi_has_plugin("conic", cls.plugin)
 
     def setup(self, problem: SparseProblem) -> None:
         """Build the conic Function for the sparsity of ``P`` and ``A``."""

@@ -14,7 +14,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from sccopt.backends.base import Backend, BackendResult, SolveStatus
+from sccopt.backends.base import Backend, BackendResult, SolveStatus, casadi_has_plugin
 from sccopt.backends.casadi_conic import casadi_sparse
 from sccopt.errors import SccoptInputError
 from sccopt.ocp.canonical import SparseProblem
@@ -47,11 +47,7 @@ class IpoptBackend(Backend):
     @classmethod
     def available(cls) -> bool:
         """True if CasADi has the Ipopt plugin."""
-        try:
-            import casadi as ca
-        except ImportError:
-            return False
-        return bool(ca.has_nlpsol("ipopt"))
+        return casadi_has_plugin("nlpsol", "ipopt")
 
     def setup(self, problem: SparseProblem) -> None:
         """Build the NLP solver once (SX graph of the quadratic objective and linear rows)."""

@@ -22,18 +22,24 @@ def _save(fig: plt.Figure, path: Path) -> Path:
     return path
 
 
+def finish_figure(fig: plt.Figure, ax: plt.Axes, path: str | Path, *, xlabel: str, ylabel: str, title: str,
+                  legend_columns: int = 3, legend_size: int = 7) -> Path:
+    """Label, grid and legend ``ax``, then save ``fig`` as PNG at ``path`` and close it."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3, which="both")
+    ax.legend(fontsize=legend_size, ncol=legend_columns)
+    return _save(fig, Path(path))
+
+
 def plot_bus_angles(time: np.ndarray, angle: np.ndarray, reference: np.ndarray, labels: list[str],
                     path: str | Path, title: str = "Bus angles", xlabel: str = "time (s)") -> Path:
     """(K, n) bus angles minus the (K,) reference angle, rad, against time, s."""
     fig, ax = plt.subplots(figsize=(7, 4))
     for j, label in enumerate(labels):
         ax.plot(time, angle[:, j] - reference, label=label)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel("angle relative to centre of inertia (rad)")
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=3)
-    return _save(fig, Path(path))
+    return finish_figure(fig, ax, path, xlabel=xlabel, ylabel="angle relative to centre of inertia (rad)", title=title)
 
 
 def plot_generator_power(time: np.ndarray, mechanical: np.ndarray, electrical: np.ndarray, labels: list[str],
@@ -43,12 +49,8 @@ def plot_generator_power(time: np.ndarray, mechanical: np.ndarray, electrical: n
     for j, label in enumerate(labels):
         line, = ax.plot(time, electrical[:, j], label=f"{label} electrical")
         ax.plot(time, mechanical[:, j], "--", color=line.get_color(), label=f"{label} mechanical")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel("power (pu on system base)")
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
-    return _save(fig, Path(path))
+    return finish_figure(fig, ax, path, xlabel=xlabel, ylabel="power (pu on system base)", title=title,
+                         legend_columns=2)
 
 
 def plot_bus_frequency(time: np.ndarray, frequency_hz: np.ndarray, labels: list[str], path: str | Path,
@@ -61,10 +63,5 @@ def plot_bus_frequency(time: np.ndarray, frequency_hz: np.ndarray, labels: list[
     if coi_hz is not None:
         ax.plot(time, coi_hz, "k", linewidth=2, label="centre of inertia")
     ax.axhline(nominal_hz, color="grey", linestyle=":", linewidth=1)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel("frequency (Hz)")
     ax.ticklabel_format(axis="y", useOffset=False)
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=3)
-    return _save(fig, Path(path))
+    return finish_figure(fig, ax, path, xlabel=xlabel, ylabel="frequency (Hz)", title=title)

@@ -183,10 +183,7 @@ def simulate_droop_response(run: ControllerRun, plant: BuildingPlant, grid_plant
     Generator references stay at the DC power-flow dispatch of the loads of the first plant step.
     """
     h = grid_plant.fast_step
-    per_plant = plant.step / h
-    if abs(per_plant - round(per_plant)) > 1e-9 or per_plant < 1:
-        raise SccoptInputError(f"plant step {plant.step} s must be a whole multiple of the grid step {h} s")
-    per_plant = int(round(per_plant))
+    _, per_plant = _check_steps(plant.step, plant.step, h)
     T = run.time.size
     misc = plant.disturbances.misc_electric_power[np.minimum(np.arange(T), plant.disturbances.time.size - 1)]
     building = grid_plant.building_to_bus_pu @ (run.electric_power + misc).T  # (n_bus, T)
