@@ -9,13 +9,17 @@ object on the same exported scaled matrices with the same settings (set up once;
 the same parameters for comparison and as the objective reference. Prints the growth exponent of
 the re-solve times against the number of buildings and whether the issue's targets are met.
 
-Re-solves (``--resolve``): ``next-window`` (default, an MPC step) starts each window from the
-reference solution one building step on (zones, walls, grid state, generator powers) with new
-seeded random gains, solar, loads and building plan; ``initial-zone`` changes only the initial
-zone temperature (the earlier, much easier measurement). Usage::
+Re-solves (``--resolve``, default both of the first two): ``mpc-step`` starts each window from
+the reference solution one building step on (zones, walls, grid state, generator powers) with
+forecasts drawn once for the whole run, so that consecutive windows agree where they overlap (a
+realistic MPC step); ``next-window`` the same state but gains, solar, loads and building plan
+redrawn for every window (harder); ``initial-zone`` changes only the initial zone temperature (the
+earliest, easiest measurement). ``--shift off on``: OSQP warm-started from its previous solution
+as it is, or moved one building step on (``OCPSolver.solve(shift=...)``); bare OSQP is always
+warm-started unshifted. Usage::
 
-    python benchmarks/joint_window.py [--buildings 300 1000 2500] [--slow-steps 12] [--resolves 3]
-                                      [--resolve next-window|initial-zone]
+    python benchmarks/joint_window.py [--buildings 300 1000 2500] [--slow-steps 12] [--resolves 5]
+                                      [--resolve mpc-step next-window initial-zone] [--shift off on]
 """
 
 from __future__ import annotations
@@ -32,8 +36,10 @@ from sccopt.buildings.population import generate_population
 from sccopt.control.joint_problem import DEFAULT_BACKEND, joint_problem
 from sccopt.grid import case9, swing_model
 from sccopt.ocp.grid import MultiRateGrid
+from sccopt.ocp.solver import OCPSolver
 
 TARGET_S, TARGET_RATIO = 0.15, 1.5  # the issue's targets for 300 buildings and a 1-h window
+RESOLVE_KINDS = ("mpc-step", "next-window", "initial-zone")
 
 
 class BareOsqp:
@@ -43,7 +49,9 @@ class BareOsqp:
         import osqp
 
         self.transcription = transcription
-        form = transcription.sparse_problem(p, scaled=True).osqp_form()
+        problem = transcription.sparse_problem(p, scaled=True)
+        self.rows = problem.bounded_variables()  # identity rows for bounded variables, as the backend's default
+        form = problem.osqp_form(self.rows)
         self.solver = osqp.OSQP()
         started = time.perf_counter()
         self.solver.setup(_csc32(form["P"]), form["q"], _csc32(form["A"]), form["l"], form["u"], **settings)
@@ -54,7 +62,8 @@ class BareOsqp:
         t = self.transcription
         if p is not None:
             v = t.vectors(p, scaled=True)
-            q, lo, hi = v["q"], np.concatenate([v["l"], v["lb"]]), np.concatenate([v["u"], v["ub"]])
+            rows = self.rows
+            q, lo, hi = v["q"], np.concatenate([v["l"], v["lb"][rows]]), np.concatenate([v["u"], v["ub"][rows]])
         started = time.perf_counter()
         if p is not None:
             self.solver.update(q=q, l=lo, u=hi)
@@ -94,82 +103,148 @@ def next_window(rng: np.random.Generator, cluster, grid_model, grid: MultiRateGr
     return values
 
 
+class ForecastSeries:
+    """Seeded forecasts over a run of ``windows`` MPC steps: gains, solar, ambient, building plan and
+    bus loads drawn once per time step, so that consecutive windows agree where they overlap (an
+    MPC step with consistent forecasts; :func:`next_window` redraws everything per window)."""
+
+    def __init__(self, rng: np.random.Generator, cluster, grid_model, grid: MultiRateGrid, windows: int) -> None:
+        n, S, fast = cluster.n_buildings, grid.n_slow, grid.fast_per_slow
+        length = S + windows + 1  # slow points
+        x0, u0, w0 = grid_model.operating_point()
+        base = w0[grid_model.fixed_load_disturbances]
+        capacity = np.asarray(cluster.cooling_capacity)[:, None]
+        self.grid, self.fast = grid, fast
+        self.internal = rng.uniform(1.0e4, 4.0e4, (n, length))
+        self.solar = rng.uniform(0.0, 2.0e4, (n, length))
+        self.ambient = 28.0 + rng.normal(0.0, 0.5, (1, length))
+        self.plan = rng.uniform(0.0, 0.5, (n, length)) * capacity
+        slow_load = base[:, None] * (1.0 + 0.03 * rng.normal(size=(base.size, length)))
+        self.fixed_load = np.repeat(slow_load, fast, axis=1)  # held over each slow step, per fast point
+        self.misc_load = np.repeat((grid_model.building_incidence @ rng.uniform(2.0e4, 6.0e4, (n, length))) / 100e6,
+                                   fast, axis=1)
+
+    def window(self, k: int, problem=None, previous=None) -> dict:
+        """Parameters of window ``k``; the initial state one building step into ``previous`` (a solution)."""
+        S, F, fast = self.grid.n_slow, self.grid.fast.n, self.fast
+        values = {"internal": self.internal[:, k:k + S + 1], "solar": self.solar[:, k:k + S + 1],
+                  "ambient": self.ambient[:, k:k + S + 1], "plan": self.plan[:, k:k + S],
+                  "fixed_load": self.fixed_load[:, k * fast:k * fast + F + 1],
+                  "misc_load": self.misc_load[:, k * fast:k * fast + F + 1]}
+        if previous is not None:
+            values.update(initial_wall=previous.value(problem.wall)[:, 1],
+                          initial_zone=previous.value(problem.zone)[:, 1],
+                          grid_initial=previous.value(problem.grid_state)[:, fast],
+                          previous_power=previous.value(problem.mechanical_power)[:, fast - 1])
+        return values
+
+
+def measure(n: int, args, settings: dict) -> dict:
+    """One community size: build, then per re-solve kind the first solve and warm re-solves of OSQP
+    (without and with the shifted warm start), bare OSQP and Clarabel; prints and returns medians."""
+    cluster, grid_model, grid = community(n, args.slow_steps)
+    started = time.perf_counter()
+    problem = joint_problem(cluster, grid_model, grid, implied_bounds=False)
+    tr = problem.ocp.transcribe(scaling="user")  # as OptimalControlProblem.solver does for OSQP
+    build = time.perf_counter() - started
+    print(f"{n:5d} buildings: {tr.n_variables:,} variables, {tr.n_rows:,} rows, P nnz {sp.triu(tr.P).nnz:,}, "
+          f"A nnz {tr.A.nnz:,}; build {build:.2f} s")
+    shift_seconds = grid.slow_step
+    out = {}
+    for kind in args.resolve:
+        solvers = {mode: OCPSolver(tr, args.osqp) for mode in args.shift}
+        reference = OCPSolver(tr, "clarabel")
+        rng = np.random.default_rng(6)
+        series = ForecastSeries(rng, cluster, grid_model, grid, args.resolves + 1) if kind == "mpc-step" else None
+        zones = 23.0 + 0.3 * np.sin(1.0 + np.arange(args.resolves + 1))  # initial-zone: a new state per solve
+        times = {mode: [] for mode in solvers} | {"bare": [], "clarabel": []}
+        its = {mode: [] for mode in times}
+        polish = {mode: [] for mode in solvers}  # OSQP polish status (1 = successful) / tightenings per re-solve
+        errors, bare, previous = [], None, None
+        for k in range(args.resolves + 1):
+            if kind == "next-window":
+                v = next_window(rng, cluster, grid_model, grid, problem, previous)
+            elif kind == "mpc-step":
+                v = series.window(k, problem, previous)
+            else:
+                v = {"initial_zone": np.full(n, zones[k])}
+            p = tr.parameter_vector(v)
+            c = reference.solve(v)
+            results = {mode: solver.solve(v, require_optimal=True, shift=shift_seconds if mode == "on" else None)
+                       for mode, solver in solvers.items()}
+            if bare is None:
+                bare = BareOsqp(tr, p, settings)
+                b = bare.solve()
+                first = {mode: r for mode, r in results.items()}
+                print(f"      [{kind}] first solve: sccopt osqp {next(iter(first.values())).timings['total']:.3f} s "
+                      f"({next(iter(first.values())).iterations} it), bare osqp setup + solve "
+                      f"{bare.setup_time + b[0]:.3f} s ({b[1]} it), clarabel {c.timings['total']:.3f} s")
+            else:
+                b = bare.solve(p)
+                for mode, r in results.items():
+                    times[mode].append(r.timings["total"])
+                    its[mode].append(r.iterations)
+                    polish[mode].append(f"{r.result.info.get('polish_status')}/{r.result.info.get('retries')}")
+                times["bare"].append(b[0])
+                its["bare"].append(b[1])
+                times["clarabel"].append(c.timings["total"])
+                its["clarabel"].append(c.iterations)
+                reference_objective = c.objective if c.ok else np.nan  # Clarabel fails now and then (docs/joint.md)
+                errors += [abs(r.objective - reference_objective) / abs(reference_objective) for r in results.values()]
+            previous = c if c.ok else next(iter(results.values()))
+        medians = {key: float(np.median(t)) for key, t in times.items()}
+        for mode in solvers:
+            label = "shifted warm start" if mode == "on" else "warm start (unshifted)"
+            print(f"      [{kind}] sccopt osqp, {label}: re-solve median {medians[mode]:.3f} s, max "
+                  f"{max(times[mode]):.3f} s ({'/'.join(map(str, its[mode]))} it); ratio sccopt/bare "
+                  f"{medians[mode] / medians['bare']:.2f}; polish status/tightenings {' '.join(polish[mode])}")
+        print(f"      [{kind}] bare osqp: re-solve median {medians['bare']:.3f} s, max {max(times['bare']):.3f} s "
+              f"({'/'.join(map(str, its['bare']))} it)")
+        print(f"      [{kind}] clarabel: re-solve median {medians['clarabel']:.3f} s "
+              f"({'/'.join(map(str, its['clarabel']))} it); objective osqp vs clarabel: largest relative difference "
+              f"{np.nanmax(errors) if np.isfinite(errors).any() else np.nan:.1e} "
+              f"(clarabel failed {int(np.isnan(errors).sum()) // max(len(solvers), 1)} of {args.resolves})")
+        out[kind] = {**medians, "max": {key: max(t) for key, t in times.items()}}
+    return out
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--buildings", type=int, nargs="+", default=[300, 1000, 2500])
     parser.add_argument("--slow-steps", type=int, default=12, help="5-min steps in the window (default 1 h)")
-    parser.add_argument("--resolves", type=int, default=3, help="warm re-solves per size (median reported)")
+    parser.add_argument("--resolves", type=int, default=5, help="warm re-solves per size and kind (median reported)")
     parser.add_argument("--osqp", default="osqp_joint", help="OSQP profile or backend name")
-    parser.add_argument("--resolve", choices=("next-window", "initial-zone"), default="next-window",
+    parser.add_argument("--resolve", nargs="+", choices=RESOLVE_KINDS, default=["mpc-step", "next-window"],
                         help="what changes between re-solves (module docstring)")
+    parser.add_argument("--shift", nargs="+", choices=("off", "on"), default=["off", "on"],
+                        help="warm start from the previous solution unshifted (off) or shifted one building step on")
     args = parser.parse_args(argv)
     profile = load_profile(args.osqp) if args.osqp != "osqp" else None
     settings = dict(OsqpBackend(**(profile.options if profile else {})).options)  # OSQP settings only
-    print(f"re-solves: {args.resolve}; OSQP settings ({args.osqp}): "
+    print(f"re-solves: {', '.join(args.resolve)}; OSQP settings ({args.osqp}): "
           + ", ".join(f"{k}={v}" for k, v in sorted(settings.items())))
-    sizes, osqp_times, clarabel_times, ratios = [], [], [], []
+    sizes, results = [], []
     for n in args.buildings:
-        cluster, grid_model, grid = community(n, args.slow_steps)
-        started = time.perf_counter()
-        problem = joint_problem(cluster, grid_model, grid, implied_bounds=False)
-        solver = problem.solver(args.osqp)
-        build = time.perf_counter() - started
-        reference = problem.solver("clarabel")
-        tr = solver.transcription
-        rng = np.random.default_rng(6)
-        if args.resolve == "next-window":
-            v = next_window(rng, cluster, grid_model, grid, problem)
-        else:
-            zones = 23.0 + 0.3 * np.sin(1.0 + np.arange(args.resolves + 1))  # a new initial state per solve
-            v = {"initial_zone": np.full(n, zones[0])}
-        first = solver.solve(v, require_optimal=True)
-        bare = BareOsqp(tr, tr.parameter_vector(v), settings)
-        bare_first = bare.solve()
-        again, again_bare, again_clarabel, errors = [], [], [], []
-        c = reference.solve(v)
-        previous = c if c.ok else first
-        for k in range(args.resolves):
-            v = (next_window(rng, cluster, grid_model, grid, problem, previous)
-                 if args.resolve == "next-window" else {"initial_zone": np.full(n, zones[k + 1])})
-            s = solver.solve(v, require_optimal=True)
-            b = bare.solve(tr.parameter_vector(v))
-            c = reference.solve(v)  # Clarabel fails now and then ("AlmostSolved", docs/joint.md): reported as nan
-            previous = c if c.ok else s
-            again.append(s)
-            again_bare.append(b)
-            again_clarabel.append(c)
-            errors.append(abs(s.objective - c.objective) / abs(c.objective) if c.ok else np.nan)
-        t_osqp = float(np.median([s.timings["total"] for s in again]))
-        t_bare = float(np.median([b[0] for b in again_bare]))
-        t_clarabel = float(np.median([c.timings["total"] for c in again_clarabel]))
-        its = "/".join(str(s.iterations) for s in again)
-        bare_its = "/".join(str(b[1]) for b in again_bare)
-        print(f"{n:5d} buildings: {tr.n_variables:,} variables, {tr.n_rows:,} rows, P nnz {sp.triu(tr.P).nnz:,}, "
-              f"A nnz {tr.A.nnz:,}; build {build:.2f} s")
-        polish = "/".join(f"{s.result.info['polish_status']}" for s in again)
-        retries = "/".join(f"{s.result.info['retries']}" for s in [first, *again])
-        print(f"      sccopt osqp: setup + first {first.timings['total']:.3f} s ({first.iterations} it), warm re-solve "
-              f"{t_osqp:.3f} s ({its} it), polish status {polish}, tightenings {retries}")
-        print(f"      bare osqp:   setup + first {bare.setup_time + bare_first[0]:.3f} s ({bare_first[1]} it), "
-              f"warm re-solve {t_bare:.3f} s ({bare_its} it); ratio sccopt/bare {t_osqp / t_bare:.2f}")
-        print(f"      clarabel:    re-solve {t_clarabel:.3f} s ({again_clarabel[0].iterations} it); objective osqp vs "
-              f"clarabel: largest relative difference {np.nanmax(errors):.1e} "
-              f"(clarabel failed {int(np.isnan(errors).sum())} "
-              f"of {len(errors)})")
         sizes.append(n)
-        osqp_times.append(t_osqp)
-        clarabel_times.append(t_clarabel)
-        ratios.append(t_osqp / t_bare)
-    if len(sizes) > 1:
-        for label, times in (("osqp", osqp_times), ("clarabel", clarabel_times)):
-            slope = np.polyfit(np.log(sizes), np.log(times), 1)[0]
-            print(f"growth exponent of the {label} re-solve time against buildings: {slope:.2f} (1 = linear)")
-    if sizes and sizes[0] == 300 and args.slow_steps == 12:
-        met = osqp_times[0] < TARGET_S and ratios[0] <= TARGET_RATIO
-        print(f"target (300 buildings, 1-h window): osqp warm re-solve {osqp_times[0]:.3f} s < {TARGET_S} s and "
-              f"ratio {ratios[0]:.2f} <= {TARGET_RATIO}: {'met' if met else 'NOT met'}")
-    else:
-        print("target (300 buildings, 1-h window): not measured in this run")
+        results.append(measure(n, args, settings))
+    for kind in args.resolve:
+        if len(sizes) > 1:
+            for key in [*args.shift, "bare", "clarabel"]:
+                times = [r[kind][key] for r in results]
+                slope = np.polyfit(np.log(sizes), np.log(times), 1)[0]
+                label = {"off": "osqp", "on": "osqp shifted"}.get(key, key)
+                print(f"[{kind}] growth exponent of the {label} re-solve time against buildings: {slope:.2f} "
+                      "(1 = linear)")
+        if sizes and sizes[0] == 300 and args.slow_steps == 12:
+            for mode in args.shift:
+                r = results[0][kind]
+                ratio = r[mode] / r["bare"]
+                met = r[mode] < TARGET_S and ratio <= TARGET_RATIO
+                print(f"[{kind}] target (300 buildings, 1-h window, shift {mode}): osqp warm re-solve median "
+                      f"{r[mode]:.3f} s < {TARGET_S} s and ratio {ratio:.2f} <= {TARGET_RATIO}: "
+                      f"{'met' if met else 'NOT met'} (slowest re-solve {r['max'][mode]:.3f} s)")
+        else:
+            print(f"[{kind}] target (300 buildings, 1-h window): not measured in this run")
     print(f"default backend of the joint QP: {DEFAULT_BACKEND}")
 
 

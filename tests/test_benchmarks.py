@@ -26,3 +26,5 @@ def test_joint_window_smoke(load_benchmark, capsys):
     load_benchmark("joint_window").main(["--buildings", "3", "6", "--slow-steps", "1", "--resolves", "2"])
     out = capsys.readouterr().out
     assert "bare osqp" in out and "ratio sccopt/bare" in out and "growth exponent of the osqp" in out
+    assert "[mpc-step] sccopt osqp, shifted warm start" in out
+    assert "[next-window] sccopt osqp, warm start (unshifted)" in out

@@ -27,6 +27,8 @@ DEFAULT_OPTIONS: dict[str, Any] = {"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing"
 ACCEPT_INACCURATE = False
 #: ``tighten_until_polished``: the factor eps_abs/eps_rel shrink by at each retry after a failed polish.
 TIGHTEN_FACTOR = 10.0
+#: ``bound_rows`` choices: identity rows for variables with a finite bound, or for every variable.
+BOUND_ROWS = ("finite", "all")
 #: OSQP's polish status "successful" (``info.status_polish``).
 POLISH_SUCCESS = 1
 
@@ -45,7 +47,13 @@ class OsqpBackend(Backend):
       ``eps_abs``/``eps_rel`` ten times tighter, until polishing succeeds or the tolerances reach
       this floor; the solver's tolerances are then restored. Loose ADMM tolerances plus polishing
       give the active set's exact solution in few iterations; this keeps the rare miss accurate.
-      ``info["eps"]`` is the tolerance the answer was found at, ``info["retries"]`` the count.
+      ``info["eps"]`` is the tolerance the answer was found at, ``info["retries"]`` the count;
+    - ``bound_rows`` (``"finite"``, default, or ``"all"``): which variable bounds become identity
+      rows of OSQP's ``A``. ``"finite"``: only variables with a finite bound at setup (a free
+      variable needs no row; on the 300-building joint QP 12,144 rows instead of 28,116, and the
+      first solve took 150 ADMM iterations instead of 1,140). An update that gives a variable
+      without a row a finite bound sets the solver up again (``resetups`` counts it; the warm
+      start is lost once).
 
     Unknown settings raise :class:`~sccopt.errors.SccoptInputError`. Duals are OSQP's ``y`` for
     the rows of ``A`` (positive on an active upper bound).
@@ -64,15 +72,22 @@ class OsqpBackend(Backend):
             raise SccoptInputError(f"OSQP option tighten_until_polished = {floor!r} is not allowed; a tolerance "
                                    "between 0 and 1 (e.g. 1e-7) or None is required")
         self.tighten_floor = None if floor is None else float(floor)
+        rows = merged.pop("bound_rows", "finite")
+        if rows not in BOUND_ROWS:
+            raise SccoptInputError(f"OSQP option bound_rows = {rows!r} is not known; allowed: {', '.join(BOUND_ROWS)}")
+        self.bound_rows = rows
+        self.resetups = 0
         super().__init__(**merged)
         self._solver = None
+        self._rows = None
 
     def setup(self, problem: SparseProblem) -> None:
         """Build the OSQP solver (scaling, factorisation) for ``problem``."""
         import osqp
 
         self._accept(problem)
-        form = problem.osqp_form()
+        self._rows = problem.bounded_variables() if self.bound_rows == "finite" else np.arange(problem.n_variables)
+        form = problem.osqp_form(self._rows)
         solver = osqp.OSQP()
         try:
             solver.setup(_csc32(form["P"]), form["q"], _csc32(form["A"]), form["l"], form["u"], **self.options)
@@ -82,6 +97,7 @@ class OsqpBackend(Backend):
             raise SccoptInputError(f"OSQP options: {error}; allowed: the OSQP settings (eps_abs, eps_rel, "
                                    "polishing, max_iter, time_limit, rho, ...) and accept_inaccurate") from None
         self._solver = solver
+        self._last = None
 
     def update(self, *, q=None, l=None, u=None, lb=None, ub=None, offset=None) -> None:  # noqa: E741
         """Pass the changed vectors to ``OSQP.update`` (the factorisation is kept)."""
@@ -92,8 +108,16 @@ class OsqpBackend(Backend):
         if "q" in new:
             vectors["q"] = p.q
         if new.keys() & {"l", "u", "lb", "ub"}:
-            vectors["l"] = np.concatenate([p.l, p.lb])
-            vectors["u"] = np.concatenate([p.u, p.ub])
+            vectors["l"] = vectors["u"] = None
+        if "l" in vectors:
+            outside = np.ones(p.n_variables, dtype=bool)
+            outside[self._rows] = False
+            if np.any(np.isfinite(p.lb[outside]) | np.isfinite(p.ub[outside])):  # a new finite bound: rows again
+                self.resetups += 1
+                self.setup(p)
+                return
+            vectors["l"] = np.concatenate([p.l, p.lb[self._rows]])
+            vectors["u"] = np.concatenate([p.u, p.ub[self._rows]])
         if vectors:
             self._solver.update(**vectors)
 
@@ -111,6 +135,8 @@ class OsqpBackend(Backend):
         result, iterations, eps, retries = self._solve_polished()
         elapsed = time.perf_counter() - started
         status_value, text = result.info.status_val, result.info.status
+        finite = result.x is not None and np.all(np.isfinite(result.x)) and np.all(np.isfinite(result.y))
+        self._last = (np.array(result.x), np.array(result.y)) if finite else None
         codes = osqp.SolverStatus
         info: dict[str, Any] = {"polish_status": int(result.info.status_polish), "eps": eps, "retries": retries}
         if status_value == codes.OSQP_SOLVED or (status_value == codes.OSQP_SOLVED_INACCURATE
@@ -129,6 +155,23 @@ class OsqpBackend(Backend):
         if status_value in (codes.OSQP_SOLVED_INACCURATE, codes.OSQP_MAX_ITER_REACHED):
             info["y_inaccurate"] = np.array(result.x)
         return BackendResult(common, text, None, float("nan"), iterations, elapsed, info=info)
+
+    def primal_dual(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The last solve's ``(x, row duals, variable-bound duals)`` (None before a solution)."""
+        last = getattr(self, "_last", None)
+        if last is None:
+            return None
+        x, y = last
+        m = self.problem.n_rows
+        bounds = np.zeros(self.problem.n_variables)
+        bounds[self._rows] = y[m:]
+        return x.copy(), y[:m].copy(), bounds
+
+    def warm_start_primal_dual(self, x: np.ndarray, y: np.ndarray, bound_duals: np.ndarray) -> None:
+        """Start the next solve from primal ``x`` and duals ``y`` (rows), ``bound_duals`` (variables)."""
+        self._require_setup()
+        self._solver.warm_start(x=np.asarray(x, dtype=float),
+                                y=np.concatenate([y, np.asarray(bound_duals, dtype=float)[self._rows]]))
 
     def _solve_polished(self):
         """One OSQP solve; with ``tighten_until_polished``, continued at tighter tolerances while

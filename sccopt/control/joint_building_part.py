@@ -70,7 +70,8 @@ def declare_building_part(ocp: OptimalControlProblem, cluster: BuildingCluster, 
         ocp.add_cost(w.plan * ca.sumsqr((cooling - p["plan"]) / ca.DM(capacity)), "plan")
     slack = None
     if w.comfort_violation:
-        slack = soft_band(ocp, p["lower"], zone[:, 1:], p["upper"], w.comfort_violation, 0.1, "soft_comfort")
+        slack = soft_band(ocp, p["lower"], zone[:, 1:], p["upper"], w.comfort_violation, 0.1, "soft_comfort",
+                          slow.step)
     else:
-        ocp.bounded(p["lower"], zone[:, 1:], p["upper"], "comfort")
+        ocp.bounded(p["lower"], zone[:, 1:], p["upper"], "comfort", time_step=slow.step)
     return BuildingPart(p, wall, zone, cooling, capacity, slack)

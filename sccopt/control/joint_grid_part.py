@@ -47,17 +47,18 @@ class GridPart:
 
 
 def soft_band(ocp: OptimalControlProblem, lower, expression: ca.MX, upper, weight: float, scale: float,
-              name: str) -> ca.MX:
+              name: str, time_step: float | None = None) -> ca.MX:
     """``lower − s ≤ expression ≤ upper + s`` with one slack ``s ≥ 0`` per entry, cost ``weight · Σ s``.
 
     A value cannot lie below ``lower`` and above ``upper`` at once (``lower ≤ upper``), so one
     slack per entry is the same penalty as a slack per side (:meth:`OptimalControlProblem.soft_bounded`)
-    with half the slack variables. ``scale``: the slack's nominal magnitude (K, rad/s).
+    with half the slack variables. ``scale``: the slack's nominal magnitude (K, rad/s); ``time_step``
+    (s): the columns are consecutive times that far apart (for shifted warm starts).
     """
     rows, cols = expression.shape
-    slack = ocp.variable(rows, cols, f"{name}_violation", lower=0.0, scale=scale)
-    ocp.bounded(lower, expression + slack, np.inf, f"{name}_lower")
-    ocp.bounded(-np.inf, expression - slack, upper, f"{name}_upper")
+    slack = ocp.variable(rows, cols, f"{name}_violation", lower=0.0, scale=scale, time_step=time_step)
+    ocp.bounded(lower, expression + slack, np.inf, f"{name}_lower", time_step=time_step)
+    ocp.bounded(-np.inf, expression - slack, upper, f"{name}_upper", time_step=time_step)
     ocp.add_cost(weight * ca.sum1(ca.sum2(slack)), name)
     return slack
 
@@ -98,8 +99,9 @@ def declare_grid_part(ocp: OptimalControlProblem, grid_model: GridModel, grid: M
                         upper=ca.repmat(q["generator_limit"], 1, F))
     # buildings' HVAC electric power summed per bus (an explicit slow variable, so that each fast
     # bus-balance row references one aggregate instead of every building: a much sparser QP)
-    bus_hvac = ocp.variable(net.n_bus, S, "bus_hvac", lower=0.0 if hvac_lower_bound else -np.inf, scale=0.1)
-    ocp.subject_to(bus_hvac == bus_hvac_source, "bus_hvac_sum")
+    bus_hvac = ocp.variable(net.n_bus, S, "bus_hvac", lower=0.0 if hvac_lower_bound else -np.inf, scale=0.1,
+                            time_step=grid.slow_step)
+    ocp.subject_to(bus_hvac == bus_hvac_source, "bus_hvac_sum", time_step=grid.slow_step)
     hvac_pu = grid.hold(bus_hvac)  # (n_bus, F) on the fast intervals, pu
     # implicit methods use w at the end of each interval: point j carries interval j-1's value
     bus_load = q["fixed_load"] + q["misc_load"] + ca.horzcat(hvac_pu[:, :1], hvac_pu)
@@ -110,7 +112,7 @@ def declare_grid_part(ocp: OptimalControlProblem, grid_model: GridModel, grid: M
     steps = ca.horzcat(power[:, :1] - q["previous_power"], ca.diff(power, 1, 1))
     if ramp_limit_mw_per_min is not None:
         step_limit = ramp_limit_mw_per_min / net.base_mva * h_fast / 60.0
-        ocp.bounded(-step_limit, steps, step_limit, "ramp_limit")
+        ocp.bounded(-step_limit, steps, step_limit, "ramp_limit", time_step=h_fast)
 
     w = weights
     c2 = np.array([g.cost[0] if g.cost else 0.0 for g in net.generators])
@@ -134,5 +136,5 @@ def declare_grid_part(ocp: OptimalControlProblem, grid_model: GridModel, grid: M
     slack = None
     if w.frequency_violation:
         band = 2.0 * np.pi * frequency_band_hz
-        slack = soft_band(ocp, -band, omega, band, w.frequency_violation * to_hz, 0.01, "soft_frequency")
+        slack = soft_band(ocp, -band, omega, band, w.frequency_violation * to_hz, 0.01, "soft_frequency", h_fast)
     return GridPart(q, grid_state, power, bus_hvac, hvac_pu, omega, slack)

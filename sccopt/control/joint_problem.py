@@ -11,9 +11,10 @@ generator cost (the case's quadratic gencost), comfort ``Σ (T_zone − T_d)²``
 ``Σ Δf²`` (Hz) and angle spread, ramping ``Σ ΔP_m²`` (MW), tracking of the building plan of a
 long-horizon LP-MPC, and penalties of the soft comfort bounds and the soft frequency band.
 
-``JointProblem.solver()`` solves it with :data:`DEFAULT_BACKEND` (Clarabel: OSQP is not yet
-reliable on this QP, see docs/joint.md); ``"osqp_joint"`` (the OSQP profile for it: loose ADMM
-tolerances, then polishing), ``"highs"``, ``"ipopt"`` or any backend or profile by choice.
+``JointProblem.solver()`` solves it with :data:`DEFAULT_BACKEND` (Clarabel: OSQP re-solves windows
+near their previous solution fast but takes thousands of iterations when the comfort band binds,
+see docs/joint.md); ``"osqp_joint"`` (the OSQP profile for it: rho 0.01, loose ADMM tolerances,
+then polishing), ``"highs"``, ``"ipopt"`` or any backend or profile by choice.
 """
 
 from __future__ import annotations

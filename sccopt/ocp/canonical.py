@@ -107,12 +107,25 @@ class SparseProblem:
                 "A_in": sp.csc_array(A_in), "b_in": b_in, "lb": self.lb.copy(), "ub": self.ub.copy(),
                 "offset": self.offset}
 
-    def osqp_form(self) -> dict[str, object]:
-        """OSQP's form: ``P`` (upper triangle), ``q``, ``A = [A; I]``, ``l``, ``u``, ``offset``."""
+    def bounded_variables(self) -> np.ndarray:
+        """Indices of the variables with a finite lower or upper bound."""
+        return np.flatnonzero(np.isfinite(self.lb) | np.isfinite(self.ub))
+
+    def osqp_form(self, bound_rows: np.ndarray | None = None) -> dict[str, object]:
+        """OSQP's form: ``P`` (upper triangle), ``q``, ``A = [A; I_B]``, ``l``, ``u``, ``offset``.
+
+        ``bound_rows``: the variables ``B`` whose bounds become identity rows (default all; a
+        variable without a finite bound needs none, and leaving it out shrinks OSQP's KKT system).
+        """
         n = self.n_variables
+        identity = sp.identity(n, format="csr")
+        if bound_rows is not None:
+            bound_rows = np.asarray(bound_rows, dtype=int)
+            identity = identity[bound_rows]
+        lb, ub = (self.lb, self.ub) if bound_rows is None else (self.lb[bound_rows], self.ub[bound_rows])
         return {"P": sp.csc_array(sp.triu(self.P, format="csc")), "q": self.q.copy(),
-                "A": sp.csc_array(sp.vstack([self.A, sp.identity(n, format="csc")], format="csc")),
-                "l": np.concatenate([self.l, self.lb]), "u": np.concatenate([self.u, self.ub]),
+                "A": sp.csc_array(sp.vstack([self.A, identity], format="csc")),
+                "l": np.concatenate([self.l, lb]), "u": np.concatenate([self.u, ub]),
                 "offset": self.offset}
 
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from sccopt.errors import SccoptInputError
 from sccopt.ocp.grid import TimeGrid
+from sccopt.ocp.time_layout import TimeLayout, dynamics_layout
 
 
 @dataclass
@@ -33,6 +34,7 @@ class Declared:
     scale: Any = 1.0
     value: Any = None
     kind: str = "variable"
+    time: TimeLayout | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -45,12 +47,18 @@ class Declared:
 
 @dataclass
 class Constraint:
-    """``lower ≤ expression ≤ upper`` (``lower == upper`` for equalities); bounds may be MX of parameters."""
+    """``lower ≤ expression ≤ upper`` (``lower == upper`` for equalities); bounds may be MX of parameters.
+
+    ``expression`` is the column-major vector of a (rows, cols) matrix of ``shape``; ``time`` says
+    which of its columns follow a time grid (:mod:`sccopt.ocp.time_layout`; None: not moved by a shift).
+    """
 
     expression: ca.MX
     lower: Any
     upper: Any
     name: str
+    time: TimeLayout | None = None
+    shape: tuple[int, int] | None = None
 
 
 @dataclass
@@ -65,12 +73,15 @@ class OptimalControlProblem:
     # --- declarations ---------------------------------------------------------------------
 
     def variable(self, rows: int, cols: int = 1, name: str | None = None, *, lower=-np.inf, upper=np.inf,
-                 scale=1.0) -> ca.MX:
+                 scale=1.0, time_step: float | None = None, time: TimeLayout | None = None) -> ca.MX:
         """A (rows, cols) decision variable with bounds and a nominal magnitude ``scale``.
 
         ``lower``/``upper``: numbers, arrays of the shape, or MX expressions of parameters.
         ``scale``: the magnitude the variable is expected to have (e.g. 1e5 for a cooling power
         in W); the transcription divides by it so that backends see numbers near 1.
+        ``time_step`` (s): the columns are consecutive times ``time_step`` apart (or give a
+        :class:`~sccopt.ocp.time_layout.TimeLayout` as ``time``), so that
+        :meth:`Transcription.shift_primal_dual` can move a solution one MPC step on; None: not moved.
         """
         name = self._unique(name or f"v{len(self.variables)}")
         symbol = ca.MX.sym(name, rows, cols)
@@ -83,7 +94,8 @@ class OptimalControlProblem:
         if scale_array.shape != (rows, cols) or not np.all(np.isfinite(scale_array)) or np.any(scale_array <= 0):
             raise SccoptInputError(f"{name}.scale = {scale!r} is not allowed; finite values > 0 of shape "
                                    f"({rows}, {cols}) or a scalar are required")
-        self.variables.append(Declared(symbol, name, lower, upper, scale_array, kind="variable"))
+        layout = time if time is not None else None if time_step is None else TimeLayout.uniform(time_step, cols)
+        self.variables.append(Declared(symbol, name, lower, upper, scale_array, kind="variable", time=layout))
         return symbol
 
     def parameter(self, rows: int, cols: int = 1, name: str | None = None, value=None) -> ca.MX:
@@ -96,11 +108,13 @@ class OptimalControlProblem:
         return symbol
 
     def state(self, n: int, grid: TimeGrid, name: str = "x", **options) -> ca.MX:
-        """States on the ``grid.n + 1`` points of a grid: a (n, grid.n + 1) variable."""
+        """States on the ``grid.n + 1`` points of a grid: a (n, grid.n + 1) variable (columns in time)."""
+        options.setdefault("time_step", grid.step)
         return self.variable(n, grid.n + 1, name, **options)
 
     def control(self, n: int, grid: TimeGrid, name: str = "u", **options) -> ca.MX:
-        """Inputs held over each of the ``grid.n`` intervals: a (n, grid.n) variable."""
+        """Inputs held over each of the ``grid.n`` intervals: a (n, grid.n) variable (columns in time)."""
+        options.setdefault("time_step", grid.step)
         return self.variable(n, grid.n, name, **options)
 
     def set_bounds(self, variable: ca.MX, lower=None, upper=None) -> None:
@@ -146,14 +160,19 @@ class OptimalControlProblem:
         counter = iter(range(1_000_000))
 
         def new_variable(rows: int, cols: int, label: str) -> ca.MX:
-            return self.variable(rows, cols, f"{name}_{label}_{next(counter)}")
+            return self.variable(rows, cols, f"{name}_{label}_{next(counter)}",
+                                 time=dynamics_layout(grid.step, n, cols))
 
         residual = method.residual(model, states, inputs, w, p, grid.step, new_variable)
-        self.constraints.append(Constraint(ca.vec(residual), 0.0, 0.0, name))
+        cols = residual.shape[1]
+        startup = cols - (n - min(method.order - 1, n)) if getattr(method, "startup_degree", None) else 0
+        self.constraints.append(Constraint(ca.vec(residual), 0.0, 0.0, name,
+                                           dynamics_layout(grid.step, n, cols, startup), residual.shape))
         return residual
 
-    def subject_to(self, relation: ca.MX, name: str | None = None) -> None:
-        """Add a CasADi relation ``a <= b``, ``a >= b`` or ``a == b`` (elementwise)."""
+    def subject_to(self, relation: ca.MX, name: str | None = None, *, time_step: float | None = None) -> None:
+        """Add a CasADi relation ``a <= b``, ``a >= b`` or ``a == b`` (elementwise); ``time_step`` (s): its
+        columns are consecutive times that far apart (see :meth:`variable`)."""
         if not isinstance(relation, ca.MX) or relation.n_dep() != 2:
             raise SccoptInputError(f"subject_to: {relation!r} is not a CasADi relation (<=, >=, ==)")
         if relation.is_op(ca.OP_LE) or relation.is_op(ca.OP_LT):
@@ -163,17 +182,21 @@ class OptimalControlProblem:
         else:
             raise SccoptInputError(f"subject_to: {relation!r} is not a relation <=, >= or == "
                                    "(for lower <= e <= upper use bounded())")
-        self.constraints.append(Constraint(ca.vec(expr), lower, upper, name or f"c{len(self.constraints)}"))
+        self.constraints.append(Constraint(ca.vec(expr), lower, upper, name or f"c{len(self.constraints)}",
+                                           _layout(time_step, expr.shape), expr.shape))
 
-    def bounded(self, lower, expression: ca.MX, upper, name: str | None = None) -> None:
-        """``lower ≤ expression ≤ upper`` elementwise; bounds numbers, arrays or parameter MX."""
+    def bounded(self, lower, expression: ca.MX, upper, name: str | None = None, *,
+                time_step: float | None = None) -> None:
+        """``lower ≤ expression ≤ upper`` elementwise; bounds numbers, arrays or parameter MX;
+        ``time_step`` (s): its columns are consecutive times that far apart (see :meth:`variable`)."""
         _check_shape_like("bounded.lower", lower, expression.shape)
         _check_shape_like("bounded.upper", upper, expression.shape)
         self.constraints.append(Constraint(ca.vec(expression), _vec(lower, expression.shape),
-                                           _vec(upper, expression.shape), name or f"c{len(self.constraints)}"))
+                                           _vec(upper, expression.shape), name or f"c{len(self.constraints)}",
+                                           _layout(time_step, expression.shape), expression.shape))
 
     def soft_bounded(self, lower, expression: ca.MX, upper, weight: float, *, kind: str = "linear",
-                     scale=1.0, name: str = "soft") -> tuple[ca.MX, ca.MX]:
+                     scale=1.0, name: str = "soft", time_step: float | None = None) -> tuple[ca.MX, ca.MX]:
         """``lower − s⁻ ≤ expression ≤ upper + s⁺`` with slacks ``s ≥ 0`` penalised in the cost.
 
         ``kind``: "linear" (weight · Σ s) or "quadratic" (weight · Σ s²). Returns (s⁻, s⁺).
@@ -183,12 +206,12 @@ class OptimalControlProblem:
         if not np.isfinite(weight) or weight < 0:
             raise SccoptInputError(f"soft_bounded weight = {weight!r} is not allowed; a finite number >= 0")
         rows, cols = expression.shape
-        below = self.variable(rows, cols, f"{name}_below", lower=0.0, scale=scale)
-        above = self.variable(rows, cols, f"{name}_above", lower=0.0, scale=scale)
+        below = self.variable(rows, cols, f"{name}_below", lower=0.0, scale=scale, time_step=time_step)
+        above = self.variable(rows, cols, f"{name}_above", lower=0.0, scale=scale, time_step=time_step)
         if _any_finite(lower):
-            self.bounded(lower, expression + below, np.inf, f"{name}_lower")
+            self.bounded(lower, expression + below, np.inf, f"{name}_lower", time_step=time_step)
         if _any_finite(upper):
-            self.bounded(-np.inf, expression - above, upper, f"{name}_upper")
+            self.bounded(-np.inf, expression - above, upper, f"{name}_upper", time_step=time_step)
         penalty = ca.sum1(ca.sum2(below + above)) if kind == "linear" else ca.sumsqr(below) + ca.sumsqr(above)
         self.add_cost(weight * penalty, name)
         return below, above
@@ -267,6 +290,11 @@ class OptimalControlProblem:
             if block.symbol is symbol or ca.is_equal(block.symbol, symbol):
                 return block
         raise SccoptInputError(f"{symbol} is not a variable or parameter of this problem")
+
+
+def _layout(time_step: float | None, shape) -> TimeLayout | None:
+    """One time lane over the columns of a (rows, cols) block, or None without a step."""
+    return None if time_step is None else TimeLayout.uniform(time_step, shape[1])
 
 
 def _any_finite(bound) -> bool:

@@ -85,11 +85,15 @@ class OCPSolver:
         self._ready = False
         self.solves = 0
 
-    def solve(self, values: dict | None = None, *, require_optimal: bool = False) -> OCPSolution:
+    def solve(self, values: dict | None = None, *, require_optimal: bool = False,
+              shift: float | None = None) -> OCPSolution:
         """Solve with parameter ``values`` (``{symbol or name: value}``; defaults for the rest).
 
-        Infeasible or failed solves are returned with their status (``y`` is ``None``), or raise
-        :class:`~sccopt.backends.base.SolveError` with ``require_optimal=True``.
+        ``shift`` (s): warm-start from the previous solve's primal and dual iterate moved on by
+        that much time (:meth:`Transcription.shift_primal_dual`; the next MPC window starts one
+        step later). Used by backends with a primal–dual warm start (OSQP); ignored by the others
+        and at the first solve. Infeasible or failed solves are returned with their status (``y``
+        is ``None``), or raise :class:`~sccopt.backends.base.SolveError` with ``require_optimal=True``.
         """
         t = self.transcription
         started = time.perf_counter()
@@ -102,6 +106,8 @@ class OCPSolver:
             self._ready = True
         else:
             self.backend.update(**vectors)
+            if shift:
+                self._warm_start_shifted(float(shift))
         result = self.backend.solve()
         finished = time.perf_counter()
         self.solves += 1
@@ -117,3 +123,17 @@ class OCPSolver:
             raise SolveError(f"solve ended {result.status.value} (backend {self.backend.name}: "
                              f"{result.backend_status!r})", result)
         return solution
+
+    def _warm_start_shifted(self, seconds: float) -> bool:
+        """Hand the backend its last iterate moved on by ``seconds`` (False if it has no primal–dual warm
+        start or no iterate yet). Shifted in SI: x = d·x̂, row duals r·ŷ, bound duals ẑ/d (the common
+        objective scale cancels)."""
+        iterate = getattr(self.backend, "primal_dual", lambda: None)()
+        if iterate is None:
+            return False
+        x, y, z = iterate
+        t = self.transcription
+        d, r = t.column_scale, t.row_scale
+        x, y, z = t.shift_primal_dual(d * x, r * y, seconds=seconds, bound_duals=z / d)
+        self.backend.warm_start_primal_dual(x / d, y / r, z * d)
+        return True

@@ -21,6 +21,7 @@ import scipy.sparse as sp
 from sccopt.errors import SccoptInputError
 from sccopt.ocp.canonical import SparseProblem
 from sccopt.ocp.problem import OptimalControlProblem, broadcast_numeric
+from sccopt.ocp.time_layout import block_shift_index
 
 SCALINGS = ("auto", "user", "none")
 RUIZ_ITERATIONS = 10
@@ -284,6 +285,65 @@ class Transcription:
                              variable_names=self.variable_names(), row_names=self.row_names(),
                              column_scale=np.asarray(self.column_scale, dtype=float).copy() if scaled else None,
                              objective_scale=float(self.objective_scale) if scaled else 1.0)
+
+    # --- moving a solution one MPC step on (warm starts) --------------------------------------
+
+    def shift_index(self, seconds: float) -> tuple[np.ndarray, np.ndarray]:
+        """Gather indices ``(primal (n,), rows (m,))`` that move a solution ``seconds`` on in time.
+
+        Each variable and constraint block declared with a time layout (states and controls on a
+        grid, ``time_step=`` of :meth:`OptimalControlProblem.variable`, ``bounded``, ``subject_to``,
+        dynamics residuals; :mod:`sccopt.ocp.time_layout`) takes, at each of its time columns, the
+        old value at the same absolute time; the end of the horizon repeats the last column.
+        Blocks without a layout, or whose step does not divide ``seconds``, keep their values.
+        """
+        cache = self.__dict__.setdefault("_shift_cache", {})
+        key = float(seconds)
+        if key not in cache:
+            primal = np.concatenate([self.variable_slices[v.name].start
+                                     + block_shift_index(v.shape[0], v.shape[1], v.time, key)
+                                     for v in self.ocp.variables])
+            parts, start = [], 0
+            for c in self.ocp.constraints:
+                size = c.expression.numel()
+                if c.time is not None and c.shape is not None and c.shape[0] * c.shape[1] == size:
+                    parts.append(start + block_shift_index(c.shape[0], c.shape[1], c.time, key))
+                else:
+                    parts.append(start + np.arange(size))
+                start += size
+            rows = np.concatenate(parts) if parts else np.zeros(0, dtype=int)
+            cache[key] = (primal.astype(int), rows.astype(int))
+        return cache[key]
+
+    def shift_seconds(self, slow_steps: int = 1) -> float:
+        """Seconds of ``slow_steps`` steps of the coarsest time layout declared (the slow grid)."""
+        steps = [b.time.step for b in self.ocp.variables if b.time is not None]
+        steps += [c.time.step for c in self.ocp.constraints if c.time is not None]
+        if not steps:
+            raise SccoptInputError("shift: no variable or constraint of this problem has a time layout; declare "
+                                   "states and controls on a grid or give time_step=")
+        return slow_steps * max(steps)
+
+    def shift_primal_dual(self, x: np.ndarray, y: np.ndarray | None = None, *, seconds: float | None = None,
+                          slow_steps: int | None = None, bound_duals: np.ndarray | None = None):
+        """The primal ``x`` (n,), row duals ``y`` (m,) and optional variable-bound duals (n,) of a
+        solution moved on by ``seconds`` (or ``slow_steps`` steps of the slow grid, default 1): the
+        warm start of the next MPC window (:meth:`shift_index`). Returns ``(x, y, bound_duals)``,
+        ``None`` where not given. Vectors in SI (this transcription's unscaled units)."""
+        if seconds is None:
+            seconds = self.shift_seconds(1 if slow_steps is None else slow_steps)
+        primal, rows = self.shift_index(seconds)
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.n_variables,):
+            raise SccoptInputError(f"shift: x has shape {x.shape}; ({self.n_variables},) is required")
+        out_y = None
+        if y is not None:
+            y = np.asarray(y, dtype=float)
+            if y.shape != (self.n_rows,):
+                raise SccoptInputError(f"shift: y has shape {y.shape}; ({self.n_rows},) is required")
+            out_y = y[rows]
+        out_bounds = None if bound_duals is None else np.asarray(bound_duals, dtype=float)[primal]
+        return x[primal], out_y, out_bounds
 
     def unscale(self, y_scaled: np.ndarray) -> np.ndarray:
         """SI values of the decision vector from the backend's scaled solution."""
