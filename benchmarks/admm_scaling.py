@@ -67,12 +67,12 @@ class _CentralView:
 
 
 def admm_run(cluster, grid_model, grid, windows, workers: int, block_size: int, settings: AdmmSettings,
-             follow: bool = False) -> dict:
+             follow: bool = False, work_stealing: bool = True) -> dict:
     """Start the pool and solve the windows, each warm-started from the one before (``follow``: the
     second window from the first ADMM result, when there is no central run to take it from)."""
     t = time.perf_counter()
     mpc = DistributedJointMPC(cluster, grid_model, grid, block_size=block_size, settings=settings,
-                              scheduler="serial" if workers == 0 else workers)
+                              scheduler="serial" if workers == 0 else workers, work_stealing=work_stealing)
     start = time.perf_counter() - t
     results, previous = [], None
     windows = list(windows)
@@ -116,10 +116,12 @@ def run_size(n: int, args, settings: AdmmSettings) -> None:
               + ", ".join(f"{t:.2f} s ({k} it)" for t, k in zip(central["times"], central["iterations"], strict=True)))
     else:
         print(f"  central joint QP: not run (> --central-max {args.central_max})")
-    for workers in args.workers:
+    for workers, stealing in [(w, s) for w in args.workers for s in (args.work_stealing if w else ["on"])]:
         run = admm_run(cluster, grid_model, grid, windows or [first], workers, args.block_size, settings,
-                       follow=windows is None)
+                       follow=windows is None, work_stealing=stealing == "on")
         where = "in-process" if workers == 0 else f"{workers} Dask worker process{'es' if workers > 1 else ''}"
+        if workers and len(args.work_stealing) > 1:
+            where += f", work stealing {stealing}"
         print(f"  ADMM, {run['blocks']} blocks on {where}: start {run['start']:.2f} s")
         for k, result in enumerate(run["results"]):
             label = "cold window" if k == 0 else "next window (warm)"
@@ -157,6 +159,8 @@ def main(argv=None) -> None:
     parser.add_argument("--mix", default="small_office=0.9,medium_office=0.1")
     parser.add_argument("--max-iterations", type=int, default=200)
     parser.add_argument("--rho", type=float, default=AdmmSettings.rho, help="initial penalty, $/MW^2")
+    parser.add_argument("--work-stealing", nargs="+", choices=["on", "off"], default=["on"],
+                        help="Dask work stealing of the local cluster (both: compare in one run)")
     parser.add_argument("--check-300", action="store_true", help="issue 7's 300-building acceptance check")
     args = parser.parse_args(argv)
     settings = AdmmSettings(max_iterations=args.max_iterations, rho=args.rho)

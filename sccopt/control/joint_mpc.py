@@ -61,6 +61,9 @@ class JointMPC:
     bdf_order : Gear/BDF order of the grid discretisation
     backend, backend_options : QP backend (name or solver profile) and its options
     retry_backend : backend or profile that re-solves a window whose QP did not end optimal (None: no retry)
+    shift_warm_start : central only: start each window's QP from the previous window's primal and dual
+        solution moved one building step on (:meth:`~sccopt.ocp.transcription.Transcription.shift_primal_dual`);
+        used by backends with a primal–dual warm start (OSQP), ignored by the others (docs/joint.md)
     planner : building MPC of the upper level, or None (the QP then sees the schedule's bounds and
         tracks nothing)
     extra_cost : optional ``f(problem: JointProblem) -> None`` called once after the QP is declared and
@@ -86,6 +89,7 @@ class JointMPC:
     backend: str = DEFAULT_JOINT_BACKEND
     backend_options: dict = field(default_factory=dict)
     retry_backend: str | None = "clarabel_faer"
+    shift_warm_start: bool = True
     planner: object | None = None
     extra_cost: object | None = None
     coordination: str = "central"
@@ -130,7 +134,8 @@ class JointMPC:
 
             self._admm = DistributedJointMPC(cluster, grid_model, self.grid, **options, block_size=self.block_size,
                                              settings=AdmmSettings(**self.admm), scheduler=self.scheduler,
-                                             n_workers=self.dask_workers, backend=self.backend)
+                                             n_workers=self.dask_workers, backend=self.backend,
+                                             backend_options=dict(self.backend_options))
         else:
             # OSQP's polishing fails on the implied bus_hvac >= 0 bound duplicated at buses without buildings
             self.problem = joint_problem(cluster, grid_model, self.grid, **options,
@@ -207,7 +212,7 @@ class JointMPC:
         values = self.values(measurement, grid_state, previous_power, fixed_load, generator_limit)
         if self._admm is not None:
             return self._decide_admm(values, previous_power, started)
-        solution = self.solver.solve(values)
+        solution = self.solver.solve(values, shift=self.step if self.shift_warm_start else None)
         first_status, retried = solution.status.value, 0
         if not solution.ok and self.retry_backend is not None:
             solution, retried = self._retry_solver().solve(values), 1

@@ -2,7 +2,8 @@
 
 See docs/distributed.md. Main entry: :class:`DistributedJointMPC` (built once, ``solve(values,
 warm_start=previous)`` every window with the parameters of
-:func:`sccopt.control.joint_problem.joint_problem`).
+:func:`sccopt.control.joint_problem.joint_problem`); with the building data on the workers,
+:func:`sccopt.sim.distributed_loop.simulate_distributed_joint` over block sources (:mod:`.sources`).
 """
 
 from sccopt.distributed.admm import (
@@ -13,8 +14,13 @@ from sccopt.distributed.admm import (
     AdmmSettings,
     DistributedJointMPC,
 )
-from sccopt.distributed.blocks import BlockPartition, partition_blocks
+from sccopt.distributed.agent import AgentSettings
+from sccopt.distributed.agent_pool import DaskAgentPool, SerialAgentPool, open_agent_pool
+from sccopt.distributed.blocks import BlockPartition, partition_blocks, partition_by_bus
 from sccopt.distributed.dask_pool import DaskPool, SerialPool, open_pool
+from sccopt.distributed.sources import BlockData, BlockSource, ProblemBlockSource, problem_block_sources
 
 __all__ = ["AdmmConvergenceWarning", "AdmmIteration", "AdmmNotConverged", "AdmmResult", "AdmmSettings",
-           "BlockPartition", "DaskPool", "DistributedJointMPC", "SerialPool", "open_pool", "partition_blocks"]
+           "AgentSettings", "BlockData", "BlockPartition", "BlockSource", "DaskAgentPool", "DaskPool",
+           "DistributedJointMPC", "ProblemBlockSource", "SerialAgentPool", "SerialPool", "open_agent_pool",
+           "open_pool", "partition_blocks", "partition_by_bus", "problem_block_sources"]

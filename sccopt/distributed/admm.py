@@ -33,7 +33,13 @@ from sccopt.buildings import BuildingCluster
 from sccopt.control.joint_problem import JointWeights
 from sccopt.distributed.blocks import BlockPartition, partition_blocks, sub_cluster
 from sccopt.distributed.dask_pool import open_pool
-from sccopt.distributed.subproblems import BLOCK_PARAMETERS, GRID_PARAMETERS, BlockSpec, grid_subproblem
+from sccopt.distributed.subproblems import (
+    BLOCK_PARAMETERS,
+    GRID_PARAMETERS,
+    BlockSpec,
+    GridSubproblem,
+    grid_subproblem,
+)
 from sccopt.errors import SccoptError, SccoptInputError
 from sccopt.grid.swing import GridModel
 from sccopt.ocp.grid import MultiRateGrid
@@ -192,7 +198,10 @@ class DistributedJointMPC:
 
     Same arguments as ``joint_problem`` plus the partition (``block_size`` buildings per block at
     most, or explicit ``blocks``), the :class:`AdmmSettings` and where the blocks run
-    (``scheduler``: see :func:`~sccopt.distributed.dask_pool.open_pool`). Built once; call
+    (``scheduler``: see :func:`~sccopt.distributed.dask_pool.open_pool`); ``backend_options`` go to every
+    subproblem's backend (e.g. Clarabel's ``tol_gap_abs``: the grid's consensus is only as accurate as
+    about the square root of its gap tolerance, see docs/distributed.md); ``work_stealing=False`` turns
+    off the Dask scheduler's work stealing of a local cluster started here. Built once; call
     :meth:`solve` every window with the joint QP's parameter dict. Use as a context manager (or
     call :meth:`close`) to stop a local cluster it started.
     """
@@ -201,7 +210,8 @@ class DistributedJointMPC:
                  weights: JointWeights | None = None, frequency_band_hz: float = 0.05,
                  ramp_limit_mw_per_min: float | None = None, bdf_order: int = 2, block_size: int = 100,
                  blocks=None, settings: AdmmSettings | None = None, scheduler=None,
-                 n_workers: int | None = None, connect_timeout: float = 5.0, backend: str = "clarabel") -> None:
+                 n_workers: int | None = None, connect_timeout: float = 5.0, backend: str = "clarabel",
+                 backend_options: dict | None = None, work_stealing: bool = True) -> None:
         if grid_model.n_buildings != cluster.n_buildings:
             raise SccoptInputError(f"the grid model connects {grid_model.n_buildings} buildings; the cluster has "
                                    f"{cluster.n_buildings}")
@@ -216,11 +226,12 @@ class DistributedJointMPC:
         self.partition: BlockPartition = partition_blocks(grid_model, block_size, blocks)
         started = time.perf_counter()
         self.grid_problem = grid_subproblem(grid_model, grid, self.partition.bus, backend=backend,
-                                            **self._joint_options)
+                                            backend_options=backend_options, **self._joint_options)
         self.specs = [BlockSpec(b, int(self.partition.bus[b]), sub_cluster(cluster, m), grid.slow_step, grid.n_slow,
-                                weights, backend) for b, m in enumerate(self.partition.members)]
+                                weights, backend, backend_options=dict(backend_options or {}))
+                      for b, m in enumerate(self.partition.members)]
         self.pool = open_pool(scheduler, n_workers=n_workers, connect_timeout=connect_timeout,
-                              retries=settings.block_retries)
+                              retries=settings.block_retries, work_stealing=work_stealing)
         self.pool.set_blocks(self.specs)
         self.build_time = time.perf_counter() - started
         self._central = None
@@ -251,73 +262,13 @@ class DistributedJointMPC:
         started = time.perf_counter()
         building_values, grid_values = self._split(values or {})
         self.pool.set_window(building_values)
-        B, S = self.partition.n_blocks, self.grid.n_slow
-        rho = cfg.rho
-        u = np.zeros((B, S))
-        d = np.zeros((B, S))
-        if warm_start is not None:
-            price, d = _shifted(warm_start.price, shift, (B, S)), _shifted(warm_start.consensus, shift, (B, S))
-            rho = float(np.clip(warm_start.rho, *cfg.rho_limits))
-            u = price / rho
-        histories = {k: [] for k in ("r", "s", "er", "es", "rho")}
-        t_blocks = t_grid = 0.0
-        builds = block_iterations = 0
-        status = "iteration_limit"
-        n = B * S
-        p = np.zeros((B, S))
-        block_objective = np.zeros(B)
-        grid_solution = None
-        iteration = 0
-        failure = ""
-        for iteration in range(1, cfg.max_iterations + 1):
-            t0 = time.perf_counter()
-            answers = self.pool.solve_round(rho * (u - d), rho)  # λ − ρd: block b minimises f_b + that·p + ρ/2‖p‖²
-            t1 = time.perf_counter()
-            t_blocks += t1 - t0
-            builds += sum(a.built for a in answers)
-            block_iterations += sum(max(a.iterations, 0) for a in answers)
-            if any(a.power is None for a in answers):
-                status = "subproblem_failed"
-                failed = [a.block_id for a in answers if a.power is None]
-                failure = f"block(s) {failed} ended {answers[failed[0]].status} in iteration {iteration}"
-                break
-            p = np.array([a.power for a in answers]).reshape(B, S)
-            block_objective = np.array([a.objective for a in answers])
-            grid_solution = self.grid_problem.qp.solve(grid_values, -rho * (u + p), rho)  # −λ − ρp
-            t_grid += time.perf_counter() - t1
-            if grid_solution.y is None:
-                status = "subproblem_failed"
-                failure = (f"the grid subproblem ended {grid_solution.status.value} (backend: "
-                           f"{grid_solution.backend_status}) in iteration {iteration}")
-                grid_solution = None
-                break
-            d_new = grid_solution.coupling.reshape(B, S, order="F")
-            u = u + p - d_new
-            r = float(np.linalg.norm(p - d_new))
-            s = float(rho * np.linalg.norm(d_new - d))
-            d = d_new
-            eps_r = np.sqrt(n) * cfg.abs_tolerance + cfg.rel_tolerance * max(np.linalg.norm(p), np.linalg.norm(d))
-            eps_s = np.sqrt(n) * cfg.abs_tolerance + cfg.rel_tolerance * rho * np.linalg.norm(u)
-            for key, value in (("r", r), ("s", s), ("er", eps_r), ("es", eps_s), ("rho", rho)):
-                histories[key].append(value)
-            objective = float(block_objective.sum() + grid_solution.objective)
-            if callback is not None:
-                callback(AdmmIteration(iteration, r, s, float(eps_r), float(eps_s), rho, objective))
-            if r <= eps_r and s <= eps_s:
-                status = "converged"
-                break
-            if cfg.adaptive and iteration <= cfg.adapt_iterations:
-                if cfg.balance == "normalized":  # residuals relative to their tolerances (Wohlberg 2017)
-                    r_n, s_n = r / eps_r, s / eps_s
-                else:
-                    r_n, s_n = r, s
-                new = rho * cfg.tau if r_n > cfg.mu * s_n else rho / cfg.tau if s_n > cfg.mu * r_n else rho
-                new = float(np.clip(new, *cfg.rho_limits))
-                u *= rho / new  # the scaled dual follows the penalty: λ = ρu is unchanged
-                rho = new
-        result = self._result(status, iteration, p, d, u, rho, block_objective, grid_solution, histories)
-        result.solver_builds, result.block_iterations, result.failure = builds, block_iterations, failure
-        result.timings.update(blocks=t_blocks, grid=t_grid)
+        it = iterate_admm(self.pool, self.grid_problem, grid_values, cfg, (self.partition.n_blocks, self.grid.n_slow),
+                          warm_start=warm_start, shift=shift, callback=callback)
+        result = self._result(it.status, it.iterations, it.block_power, it.consensus, it.scaled_dual, it.rho,
+                              it.block_objective, it.grid_solution, it.histories)
+        result.solver_builds, result.block_iterations, result.failure = it.solver_builds, it.block_iterations, \
+            it.failure
+        result.timings.update(blocks=it.timings["blocks"], grid=it.timings["grid"])
         if not result.converged:
             self._apply_fallback(result, values or {})
         result.timings["total"] = time.perf_counter() - started
@@ -409,6 +360,122 @@ class DistributedJointMPC:
         return self._central
 
 
+@dataclass
+class AdmmIterate:
+    """The coordinator's side of one window's ADMM: what it knows at the end of the iteration.
+
+    block_power p, consensus d, scaled_dual u (B, S) MW (the price is λ = ρu, $/MW); rho $/MW²;
+    block_objective (B,) $; grid_solution the grid subproblem's last solution (None if it failed);
+    histories: lists "r", "s", "er", "es", "rho" per iteration; timings s "blocks", "grid".
+    """
+
+    status: str
+    iterations: int
+    block_power: np.ndarray
+    consensus: np.ndarray
+    scaled_dual: np.ndarray
+    rho: float
+    block_objective: np.ndarray
+    grid_solution: object | None
+    histories: dict
+    timings: dict
+    solver_builds: int = 0
+    block_iterations: int = 0
+    failure: str = ""
+    last_prices: np.ndarray | None = None
+
+    @property
+    def price(self) -> np.ndarray:
+        """λ = ρu, (B, S) $/MW."""
+        return self.rho * self.scaled_dual
+
+    @property
+    def converged(self) -> bool:
+        """True if the stopping rule was met."""
+        return self.status == "converged"
+
+
+def iterate_admm(pool, grid_problem: GridSubproblem, grid_values: dict, cfg: AdmmSettings, shape: tuple[int, int], *,
+                 warm_start=None, shift: int = 1, callback: Callable[[AdmmIteration], None] | None = None
+                 ) -> AdmmIterate:
+    """ADMM on one window (module docstring) over ``pool`` (anything with ``solve_round(prices (B, S), rho)``
+    returning the blocks' :class:`~sccopt.distributed.subproblems.BlockSolve` summaries, whose window data
+    are already in place) and the grid operator's subproblem with its window values ``grid_values``.
+
+    ``warm_start``: any object with the previous window's ``price``, ``consensus`` (B, S) and ``rho``.
+    ``last_prices`` of the answer: the prices (B, S) of the last round (the blocks' last decision is
+    their answer to them).
+    """
+    B, S = shape
+    rho = cfg.rho
+    u = np.zeros((B, S))
+    d = np.zeros((B, S))
+    if warm_start is not None:
+        price, d = _shifted(warm_start.price, shift, (B, S)), _shifted(warm_start.consensus, shift, (B, S))
+        rho = float(np.clip(warm_start.rho, *cfg.rho_limits))
+        u = price / rho
+    histories = {k: [] for k in ("r", "s", "er", "es", "rho")}
+    t_blocks = t_grid = 0.0
+    builds = block_iterations = 0
+    status = "iteration_limit"
+    n = B * S
+    p = np.zeros((B, S))
+    block_objective = np.zeros(B)
+    grid_solution = None
+    iteration = 0
+    failure = ""
+    prices = None
+    for iteration in range(1, cfg.max_iterations + 1):
+        t0 = time.perf_counter()
+        prices = rho * (u - d)  # λ − ρd: block b minimises f_b + that·p + ρ/2‖p‖²
+        answers = pool.solve_round(prices, rho)
+        t1 = time.perf_counter()
+        t_blocks += t1 - t0
+        builds += sum(a.built for a in answers)
+        block_iterations += sum(max(a.iterations, 0) for a in answers)
+        if any(a.power is None for a in answers):
+            status = "subproblem_failed"
+            failed = [a.block_id for a in answers if a.power is None]
+            failure = f"block(s) {failed} ended {answers[failed[0]].status} in iteration {iteration}"
+            break
+        p = np.array([a.power for a in answers]).reshape(B, S)
+        block_objective = np.array([a.objective for a in answers])
+        grid_solution = grid_problem.qp.solve(grid_values, -rho * (u + p), rho)  # −λ − ρp
+        t_grid += time.perf_counter() - t1
+        if grid_solution.y is None:
+            status = "subproblem_failed"
+            failure = (f"the grid subproblem ended {grid_solution.status.value} (backend: "
+                       f"{grid_solution.backend_status}) in iteration {iteration}")
+            grid_solution = None
+            break
+        d_new = grid_solution.coupling.reshape(B, S, order="F")
+        u = u + p - d_new
+        r = float(np.linalg.norm(p - d_new))
+        s = float(rho * np.linalg.norm(d_new - d))
+        d = d_new
+        eps_r = np.sqrt(n) * cfg.abs_tolerance + cfg.rel_tolerance * max(np.linalg.norm(p), np.linalg.norm(d))
+        eps_s = np.sqrt(n) * cfg.abs_tolerance + cfg.rel_tolerance * rho * np.linalg.norm(u)
+        for key, value in (("r", r), ("s", s), ("er", eps_r), ("es", eps_s), ("rho", rho)):
+            histories[key].append(value)
+        objective = float(block_objective.sum() + grid_solution.objective)
+        if callback is not None:
+            callback(AdmmIteration(iteration, r, s, float(eps_r), float(eps_s), rho, objective))
+        if r <= eps_r and s <= eps_s:
+            status = "converged"
+            break
+        if cfg.adaptive and iteration <= cfg.adapt_iterations:
+            if cfg.balance == "normalized":  # residuals relative to their tolerances (Wohlberg 2017)
+                r_n, s_n = r / eps_r, s / eps_s
+            else:
+                r_n, s_n = r, s
+            new = rho * cfg.tau if r_n > cfg.mu * s_n else rho / cfg.tau if s_n > cfg.mu * r_n else rho
+            new = float(np.clip(new, *cfg.rho_limits))
+            u *= rho / new  # the scaled dual follows the penalty: λ = ρu is unchanged
+            rho = new
+    return AdmmIterate(status, iteration, p, d, u, rho, block_objective, grid_solution, histories,
+                       {"blocks": t_blocks, "grid": t_grid}, builds, block_iterations, failure, prices)
+
+
 def _shifted(array: np.ndarray, shift: int, shape: tuple[int, int]) -> np.ndarray:
     """A (B, S) warm-start array moved ``shift`` slow steps (the last column repeated)."""
     if isinstance(shift, bool) or not isinstance(shift, (int, np.integer)) or shift < 0:
@@ -424,5 +491,5 @@ def _shifted(array: np.ndarray, shift: int, shape: tuple[int, int]) -> np.ndarra
     return np.hstack([moved, np.repeat(moved[:, -1:], shape[1] - moved.shape[1], axis=1)])
 
 
-__all__ = ["AdmmConvergenceWarning", "AdmmIteration", "AdmmNotConverged", "AdmmResult", "AdmmSettings",
-           "DistributedJointMPC"]
+__all__ = ["AdmmConvergenceWarning", "AdmmIterate", "AdmmIteration", "AdmmNotConverged", "AdmmResult", "AdmmSettings",
+           "DistributedJointMPC", "iterate_admm"]

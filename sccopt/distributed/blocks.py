@@ -40,8 +40,16 @@ def partition_blocks(grid_model: GridModel, block_size: int = 100,
     buildings on one bus (its consensus variable is a bus load).
     """
     incidence = np.asarray(grid_model.building_incidence)
-    n = incidence.shape[1]
     bus_of = np.array([grid_model.network.buses[k].number for k in np.argmax(incidence, axis=0)], dtype=int)
+    return partition_by_bus(bus_of, block_size, members)
+
+
+def partition_by_bus(building_bus, block_size: int = 100,
+                     members: Sequence[Sequence[int]] | None = None) -> BlockPartition:
+    """:func:`partition_blocks` from the bus number of every building (n,) (e.g. a problem file's
+    groups: its public topology), without a grid model."""
+    bus_of = np.asarray(building_bus, dtype=int)
+    n = bus_of.size
     if members is None:
         if isinstance(block_size, bool) or not isinstance(block_size, (int, np.integer)) or block_size < 1:
             raise SccoptInputError(f"block_size = {block_size!r} is not allowed; a whole number >= 1 is required")
@@ -65,6 +73,20 @@ def partition_blocks(grid_model: GridModel, block_size: int = 100,
             raise SccoptInputError(f"blocks[{b}] has buildings on buses {on.tolist()}; a block must be on one bus")
         buses.append(int(on[0]))
     return BlockPartition(out, np.array(buses, dtype=int))
+
+
+def as_ranges(members: np.ndarray) -> tuple[tuple[int, int], ...]:
+    """Building indices as ``(start, stop)`` runs of consecutive indices (a compact, ordered recipe)."""
+    members = np.asarray(members, dtype=int)
+    if members.size == 0:
+        return ()
+    breaks = np.flatnonzero(np.diff(members) != 1) + 1
+    return tuple((int(run[0]), int(run[-1]) + 1) for run in np.split(members, breaks))
+
+
+def from_ranges(ranges) -> np.ndarray:
+    """The building indices of :func:`as_ranges`' runs."""
+    return np.concatenate([np.arange(a, b) for a, b in ranges]) if ranges else np.zeros(0, dtype=int)
 
 
 def sub_cluster(cluster: BuildingCluster, members: np.ndarray) -> BuildingCluster:

@@ -239,35 +239,41 @@ class DaskPool:
 
 
 def open_pool(scheduler=None, *, n_workers: int | None = None, connect_timeout: float = 5.0,
-              retries: int = 2) -> SerialPool | DaskPool:
+              retries: int = 2, work_stealing: bool = True, kinds: tuple = (None, None)) -> SerialPool | DaskPool:
     """The pool for ``scheduler``.
 
     ``None``: a ``dask.distributed.LocalCluster`` of ``n_workers`` single-threaded worker
     processes (default: one per CPU core); an ``int``: a LocalCluster of that many workers; an
     address ``"tcp://host:port"`` (or ``tls://``, ``ucx://``, ``inproc://``): connect to that
     scheduler within ``connect_timeout`` s; a ``distributed.Client``: use it (not closed here);
-    ``"serial"``: no Dask, blocks solved in this process.
+    ``"serial"``: no Dask, blocks solved in this process. ``work_stealing=False`` turns off the
+    scheduler's work stealing of a LocalCluster started here (blocks then stay on their workers).
+    ``kinds``: the (serial, Dask) pool classes to return (default :class:`SerialPool`, :class:`DaskPool`).
     """
+    serial_kind, dask_kind = kinds[0] or SerialPool, kinds[1] or DaskPool
     if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
         raise SccoptInputError(f"retries = {retries!r} is not allowed; a whole number >= 0 is required")
     if isinstance(scheduler, str) and scheduler == "serial":
-        return SerialPool()
+        return serial_kind()
     try:
         import distributed
     except ImportError:  # pragma: no cover - dask is a dependency
         raise SccoptInputError("scheduler: dask.distributed is not installed; pip install 'dask[distributed]' or "
                                "use scheduler='serial'") from None
     if isinstance(scheduler, distributed.Client):
-        return DaskPool(scheduler, retries=retries)
+        return dask_kind(scheduler, retries=retries)
     if scheduler is None or (isinstance(scheduler, int) and not isinstance(scheduler, bool)):
         count = scheduler if scheduler is not None else n_workers if n_workers is not None else os.cpu_count() or 1
         if isinstance(count, bool) or not isinstance(count, int) or count < 1:
             raise SccoptInputError(f"n_workers = {count!r} is not allowed; a whole number >= 1 is required")
-        cluster = distributed.LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
-                                           dashboard_address=None, silence_logs=logging.ERROR)
-        return DaskPool(distributed.Client(cluster, set_as_default=False), cluster, retries=retries)
+        import dask
+
+        with dask.config.set({"distributed.scheduler.work-stealing": bool(work_stealing)}):
+            cluster = distributed.LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
+                                               dashboard_address=None, silence_logs=logging.ERROR)
+        return dask_kind(distributed.Client(cluster, set_as_default=False), cluster, retries=retries)
     if isinstance(scheduler, str):
-        return DaskPool(_connect(scheduler, connect_timeout), retries=retries)
+        return dask_kind(_connect(scheduler, connect_timeout), retries=retries)
     raise SccoptInputError(f"scheduler = {scheduler!r} is not allowed; None (a local cluster), a number of workers, "
                            "an address 'tcp://host:port', a distributed.Client or 'serial' is required")
 

@@ -52,6 +52,7 @@ class BlockSpec:
     slow_step : s; n_slow : slow steps in the window
     weights : the joint cost's weights (only the building terms are used)
     backend : LP/QP backend of the local solver; token : content hash (the workers' cache key)
+    backend_options : the backend's options, as sorted ``(name, value)`` pairs (a dict is converted)
     """
 
     block_id: int
@@ -62,10 +63,14 @@ class BlockSpec:
     weights: JointWeights = field(default_factory=JointWeights)
     backend: str = "clarabel"
     token: str = field(default="", compare=False)
+    backend_options: tuple = ()
 
     def __post_init__(self) -> None:
+        if isinstance(self.backend_options, dict):
+            object.__setattr__(self, "backend_options", tuple(sorted(self.backend_options.items())))
         if not self.token:
             content = pickle.dumps((self.block_id, self.bus, self.slow_step, self.n_slow, self.weights, self.backend,
+                                    self.backend_options,
                                     [np.asarray(getattr(self.cluster, f)).tobytes() for f in
                                      ("r1", "r2", "r_win", "c_wall", "c_zone", "cooling_capacity", "cop")]))
             object.__setattr__(self, "token", hashlib.sha1(content).hexdigest()[:16])
@@ -132,7 +137,7 @@ def block_subproblem(spec: BlockSpec) -> ProximalQP:
     power = ocp.variable(1, S, "power", lower=0.0, scale=max(float(np.sum(capacity[:, 0] * electric_mw.full())), 1e-3))
     ocp.subject_to(power == ca.mtimes(electric_mw, cooling), "block_power")
     ocp.add_cost(ca.sum2(price * power), "admm_price")
-    return ProximalQP(ocp, power, "price", backend=spec.backend)
+    return ProximalQP(ocp, power, "price", backend=spec.backend, backend_options=dict(spec.backend_options))
 
 
 @dataclass
@@ -149,7 +154,7 @@ class GridSubproblem:
 def grid_subproblem(grid_model: GridModel, grid: MultiRateGrid, block_bus: np.ndarray, *,
                     weights: JointWeights | None = None, frequency_band_hz: float = 0.05,
                     ramp_limit_mw_per_min: float | None = None, bdf_order: int = 2,
-                    backend: str = "clarabel") -> GridSubproblem:
+                    backend: str = "clarabel", backend_options: dict | None = None) -> GridSubproblem:
     """The grid operator's ``g(d) + cᵀd + (ρ/2)‖d‖²`` for blocks on buses ``block_bus`` (B,), built once.
 
     The formulation is the joint QP's grid part: the block powers ``d`` (MW) summed per bus
@@ -170,5 +175,5 @@ def grid_subproblem(grid_model: GridModel, grid: MultiRateGrid, block_bus: np.nd
     ocp.add_cost(ca.sum1(ca.sum2(price * demand)), "admm_price")
     # set up on each solve's own vectors: prices reach hundreds of $/MW in a stressed window, far from
     # the declared defaults, and one setup is cheap next to the solve of the whole window's grid DAE
-    qp = ProximalQP(ocp, demand, "price", backend=backend, setup="per_solve")
+    qp = ProximalQP(ocp, demand, "price", backend=backend, backend_options=backend_options, setup="per_solve")
     return GridSubproblem(qp, grid, np.asarray(block_bus, dtype=int), nx, net.n_gen)

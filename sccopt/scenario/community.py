@@ -79,6 +79,24 @@ def make_joint_controller(config: dict, spec: ProblemSpec, scheduler: str | None
     )
 
 
+def run_private_admm(scenario, controller: JointMPC, progress: bool | None = None, **events):
+    """A joint MPC coordinated by ADMM with the building data on the workers
+    (:func:`sccopt.sim.distributed_loop.simulate_distributed_joint`): each block's source is the public
+    problem file, its members and the controller's name; the coordinator builds no building parameters
+    for it (only the partition, from the groups' counts and buses)."""
+    from sccopt.distributed.blocks import partition_by_bus
+    from sccopt.distributed.sources import problem_block_sources
+    from sccopt.sim.distributed_loop import simulate_distributed_joint
+    from sccopt.sim.grid_plant import community_grid_model
+
+    spec = scenario.spec
+    partition = partition_by_bus(building_buses(spec), controller.block_size)
+    sources = problem_block_sources(spec, partition, controller.name, weather_file=scenario.weather.source)
+    grid_plant = grid_plant_of(spec, community_grid_model(spec.network, []))  # loads arrive summed per bus
+    return simulate_distributed_joint(sources, grid_plant, controller, scenario.n_steps, scenario.plant_step,
+                                      progress=progress, **events)
+
+
 def joint_first_window_problem(scenario, setup, config: dict, scaled: bool = False):
     """The canonical sparse QP (SI units) of a joint MPC's first window, and the controller."""
     from sccopt.control.base import Measurement

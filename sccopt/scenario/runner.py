@@ -246,6 +246,10 @@ def run_scenario(scenario: Scenario, progress: bool | None = None, scheduler: st
     for config in spec.controllers:
         if config["type"] == "joint_mpc":
             controller = community.make_joint_controller(config, spec, scheduler)
+            if controller.coordination == "admm":  # the building data originate and stay on the workers
+                runs[controller.name], grid_runs[controller.name] = community.run_private_admm(
+                    scenario, controller, progress, **events)
+                continue
             runs[controller.name], grid_runs[controller.name] = simulate_joint(
                 plant, community.grid_plant_of(spec, grid_model), setup.forecaster(step), controller,
                 setup.initial_state, scenario.n_steps, progress=progress, **events)
