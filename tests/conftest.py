@@ -1,4 +1,4 @@
-"""Shared fixtures: a typical building and the path to the shared San Antonio weather file."""
+"""Shared fixtures: a typical building, the path to the shared San Antonio weather file, a local Dask client."""
 
 from pathlib import Path
 
@@ -41,3 +41,14 @@ def load_benchmark():
         return module
 
     return load_module
+
+
+@pytest.fixture(scope="module")
+def client():
+    """A Dask client of a 2-worker local cluster (one thread each; killed workers are tests' business)."""
+    distributed = pytest.importorskip("distributed")
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                       silence_logs=50)
+    with distributed.Client(cluster) as c:
+        yield c
+    cluster.close()

@@ -29,15 +29,6 @@ def community():
 
 
 @pytest.fixture(scope="module")
-def client():
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                       silence_logs=50)
-    with distributed.Client(cluster) as c:
-        yield c
-    cluster.close()
-
-
-@pytest.fixture(scope="module")
 def serial_run(community):
     cluster, grid_model, grid, values = community
     with DistributedJointMPC(cluster, grid_model, grid, block_size=2, scheduler="serial", settings=SETTINGS) as mpc:

@@ -109,15 +109,6 @@ def serial(problem):
     return _private(problem, "serial")
 
 
-@pytest.fixture(scope="module")
-def client():
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                       silence_logs=50)
-    with distributed.Client(cluster) as c:
-        yield c
-    cluster.close()
-
-
 def _assert_same_bits(a, b):
     (run_a, grid_a), (run_b, grid_b) = a[:2], b[:2]
     for name in RUN_FIELDS:
@@ -260,3 +251,24 @@ def test_the_central_fallback_is_refused_and_bad_sources(problem):
     source = ProblemBlockSource(spec.text, None, scenario.weather.source, 0, 5, ((8, 12),), "admm")
     with pytest.raises(SccoptInputError, match="members \\(\\(8, 12\\),\\) are outside the problem's 10 buildings"):
         SerialAgentPool().start([source], AgentSettings(300.0, 1, 60.0, 10.0, controller.weights))
+
+
+def test_a_block_forecaster_sees_the_members_columns_of_the_community_forecast(problem):
+    """Noisy forecasts: a block's forecast errors are the members' columns of the whole community's draws."""
+    from sccopt.distributed.blocks import from_ranges
+    from sccopt.distributed.sources import BlockForecaster, _columns
+    from sccopt.sim.forecast import ForecastNoise
+
+    _, scenario, _ = problem
+    setup = prepare_run(scenario, progress=False)
+    noise = ForecastNoise(ambient_std=0.5, gain_relative_std=0.2, seed=11)
+    whole = Forecaster(setup.ahead_disturbances, setup.ahead_comfort, scenario.plant_step, noise)
+    members = from_ranges(((1, 3), (6, 8)))
+    block = BlockForecaster(_columns(setup.ahead_disturbances, members), setup.ahead_comfort, scenario.plant_step,
+                            noise, n_total=scenario.cluster.n_buildings, members=members)
+    a, b = whole.window(1800.0, 7, 300.0), block.window(1800.0, 7, 300.0)
+    assert np.array_equal(a.ambient_temperature, b.ambient_temperature)
+    assert np.array_equal(a.solar_gain[:, members], b.solar_gain)
+    assert np.array_equal(a.internal_gain[:, members], b.internal_gain)
+    noiseless = Forecaster(setup.ahead_disturbances, setup.ahead_comfort, scenario.plant_step)
+    assert np.abs(noiseless.window(1800.0, 7, 300.0).solar_gain[1:] - a.solar_gain[1:]).max() > 0  # noise drawn

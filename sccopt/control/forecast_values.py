@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from sccopt.control.base import Measurement
+from sccopt.errors import SccoptInputError
 from sccopt.sim.forecast import Forecaster
 
 
@@ -33,3 +34,17 @@ def building_window_values(forecaster: Forecaster, measurement: Measurement, n_s
         "upper": row(bounds.upper),
         "setpoint": row(bounds.setpoint),
     }
+
+
+def planner_window_values(planner, measurement: Measurement, n_steps: int,
+                          who: str) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """A planner's (a building MPC's) parameters cut to a window of ``n_steps`` building steps, with
+    its plan: the planner is solved at ``measurement``. Returns ``(values with "plan" (n, N) W,
+    the planner's first cooling step (n,) W)``; ``who`` names the caller in errors."""
+    values = planner.parameter_values(measurement)
+    values = {k: (v[:, : n_steps + 1] if k in ("ambient", "solar", "internal") else
+                  v[:, :n_steps] if k in ("lower", "upper", "setpoint") else v) for k, v in values.items()}
+    if values["lower"].shape[1] < n_steps or values["ambient"].shape[1] < n_steps + 1:
+        raise SccoptInputError(f"{who}: the planner's horizon is shorter than the window ({n_steps} building steps)")
+    first = planner.compute(measurement)
+    return {**values, "plan": planner.last_plan[:, :n_steps]}, first

@@ -24,7 +24,7 @@ import numpy as np
 
 from sccopt.buildings import BuildingCluster
 from sccopt.control.base import ControlContext, Measurement
-from sccopt.control.forecast_values import building_window_values
+from sccopt.control.forecast_values import building_window_values, planner_window_values
 from sccopt.control.joint_problem import JointWeights, joint_problem
 from sccopt.errors import SccoptInputError
 from sccopt.grid.swing import GridModel
@@ -173,18 +173,11 @@ class JointMPC:
         """
         S, F = self.window_steps, self.grid.fast.n
         if self.planner is not None:
-            building = self.planner.parameter_values(measurement)
-            building = {k: (v[:, : S + 1] if k in ("ambient", "solar", "internal") else
-                            v[:, :S] if k in ("lower", "upper", "setpoint") else v) for k, v in building.items()}
-            if building["lower"].shape[1] < S or building["ambient"].shape[1] < S + 1:
-                raise SccoptInputError(f"controller {self.name!r}: the planner's horizon is shorter than the "
-                                       f"window ({S} building steps)")
-            cooling = self.planner.compute(measurement)
-            plan = self.planner.last_plan[:, :S]
-            self._planned_first = cooling
+            building, self._planned_first = planner_window_values(self.planner, measurement, S,
+                                                                  f"controller {self.name!r}")
         else:
             building = building_window_values(self.forecaster, measurement, S, self.step)
-            plan = np.zeros((self.cluster.n_buildings, S))
+            building["plan"] = np.zeros((self.cluster.n_buildings, S))
             self._planned_first = self._cooling
         # forecast miscellaneous load: interval j of the fast grid lies in plant step floor(j h / plant)
         n_plant = int(np.ceil(F * self.fast_step / self.plant_step)) + 1
@@ -192,7 +185,7 @@ class JointMPC:
         k = np.minimum((np.arange(F) * self.fast_step // self.plant_step).astype(int), n_plant - 1)
         misc_pu = self._misc_to_pu @ misc[k].T  # (n_bus, F)
         to_points = lambda a: np.hstack([a[:, :1], a])  # noqa: E731 - point j carries interval j-1
-        return {**building, "plan": plan, "grid_initial": np.asarray(grid_state, dtype=float),
+        return {**building, "grid_initial": np.asarray(grid_state, dtype=float),
                 "fixed_load": to_points(np.asarray(fixed_load, dtype=float)), "misc_load": to_points(misc_pu),
                 "previous_power": np.asarray(previous_power, dtype=float),
                 **({} if generator_limit is None else {"generator_limit": np.asarray(generator_limit, dtype=float)})}

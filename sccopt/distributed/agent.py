@@ -29,8 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from sccopt.control.base import ControlContext, Measurement
-from sccopt.control.forecast_values import building_window_values
+from sccopt.control.forecast_values import building_window_values, planner_window_values
 from sccopt.control.joint_problem import JointWeights
+from sccopt.distributed.dask_pool import worker_cache
 from sccopt.distributed.subproblems import WATTS_PER_MW, BlockSolve, BlockSolver, BlockSpec
 from sccopt.errors import SccoptError, SccoptInputError
 from sccopt.sim.plant import BuildingPlant
@@ -173,14 +174,7 @@ class BlockAgent:
         if self.planner is None:
             values = building_window_values(self.forecaster, measurement, S, step)
             return {**values, "plan": np.zeros((self.capacity.size, S))}
-        values = self.planner.parameter_values(measurement)
-        values = {k: (v[:, : S + 1] if k in ("ambient", "solar", "internal") else
-                      v[:, :S] if k in ("lower", "upper", "setpoint") else v) for k, v in values.items()}
-        if values["lower"].shape[1] < S or values["ambient"].shape[1] < S + 1:
-            raise SccoptInputError(f"block {self.block_id}: the planner's horizon is shorter than the window "
-                                   f"({S} building steps)")
-        self.planner.compute(measurement)
-        return {**values, "plan": self.planner.last_plan[:, :S]}
+        return planner_window_values(self.planner, measurement, S, f"block {self.block_id}")[0]
 
     def misc_forecast(self, time: float) -> np.ndarray:
         """(n_misc_points,) MW: the block's forecast miscellaneous load summed over its buildings."""
@@ -209,18 +203,8 @@ class BlockAgent:
 
 
 def _agents() -> OrderedDict:
-    """The calling worker's agent cache (attached to the Dask worker), or this process's."""
-    try:
-        from distributed import get_worker
-
-        worker = get_worker()
-    except (ImportError, ValueError):
-        return _local_agents
-    cache = getattr(worker, "_sccopt_block_agents", None)
-    if cache is None:
-        cache = OrderedDict()
-        worker._sccopt_block_agents = cache
-    return cache
+    """The calling worker's agent cache, or this process's."""
+    return worker_cache("_sccopt_block_agents", _local_agents)
 
 
 def agent_key(source, settings: AgentSettings) -> str:

@@ -38,19 +38,25 @@ _local_cache: OrderedDict[str, BlockSolver] = OrderedDict()
 _cache_lock = threading.Lock()
 
 
-def _solver_cache() -> OrderedDict:
-    """The calling worker's solver cache (attached to the Dask worker), or this process's."""
+def worker_cache(attribute: str, local: OrderedDict) -> OrderedDict:
+    """The calling Dask worker's cache named ``attribute`` (attached to the worker), or ``local``
+    outside a worker (this process's)."""
     try:
         from distributed import get_worker
 
         worker = get_worker()
     except (ImportError, ValueError):
-        return _local_cache
-    cache = getattr(worker, "_sccopt_block_solvers", None)
+        return local
+    cache = getattr(worker, attribute, None)
     if cache is None:
         cache = OrderedDict()
-        worker._sccopt_block_solvers = cache
+        setattr(worker, attribute, cache)
     return cache
+
+
+def _solver_cache() -> OrderedDict:
+    """The calling worker's solver cache, or this process's."""
+    return worker_cache("_sccopt_block_solvers", _local_cache)
 
 
 def solve_block(spec: BlockSpec, window: dict, price: np.ndarray, rho: float) -> BlockSolve:

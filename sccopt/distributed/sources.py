@@ -175,16 +175,9 @@ class BlockForecaster(Forecaster):
         self.n_total = int(n_total)
         self.members = np.asarray(members, dtype=int)
 
-    def _perturb(self, k0, idx, ambient, solar, internal):
-        rng = np.random.default_rng([self.noise.seed, k0])
-        lead_hours = np.maximum(idx - k0, 0) * self.plant_step / 3600.0
-        scale = np.sqrt(lead_hours)
-        ambient = ambient + self.noise.ambient_std * scale * rng.standard_normal(ambient.shape)
-        rel = self.noise.gain_relative_std * scale[:, None]
-        whole = (idx.size, self.n_total)
-        solar = np.maximum(solar * (1 + rel * rng.standard_normal(whole)[:, self.members]), 0.0)
-        internal = np.maximum(internal * (1 + rel * rng.standard_normal(whole)[:, self.members]), 0.0)
-        return ambient, solar, internal
+    def _gain_noise(self, rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarray:
+        """The whole community's draws, the members' columns."""
+        return rng.standard_normal((shape[0], self.n_total))[:, self.members]
 
 
 def population_members(population: Population, members: np.ndarray) -> Population:

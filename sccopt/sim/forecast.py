@@ -109,6 +109,10 @@ class Forecaster:
         scale = np.sqrt(lead_hours)
         ambient = ambient + self.noise.ambient_std * scale * rng.standard_normal(ambient.shape)
         rel = self.noise.gain_relative_std * scale[:, None]
-        solar = np.maximum(solar * (1 + rel * rng.standard_normal(solar.shape)), 0.0)
-        internal = np.maximum(internal * (1 + rel * rng.standard_normal(internal.shape)), 0.0)
+        solar = np.maximum(solar * (1 + rel * self._gain_noise(rng, solar.shape)), 0.0)
+        internal = np.maximum(internal * (1 + rel * self._gain_noise(rng, internal.shape)), 0.0)
         return ambient, solar, internal
+
+    def _gain_noise(self, rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarray:
+        """Standard normal draws of the relative gain errors, (points, buildings)."""
+        return rng.standard_normal(shape)
