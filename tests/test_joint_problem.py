@@ -105,7 +105,8 @@ def _dynamics_residual(solution) -> float:
     return float(np.max(np.abs((si.A @ solution.y)[rows] - si.l[rows])))
 
 
-@pytest.mark.parametrize("field", ["comfort", "frequency", "ramp", "generator_cost"])
+@pytest.mark.parametrize("field", ["comfort", "frequency", "ramp", "generator_cost", "comfort_violation_quadratic",
+                                   "frequency_violation_quadratic"])
 def test_negative_weights_are_refused_as_non_convex(field):
     with pytest.raises(SccoptInputError, match=rf"weights.{field} = -1.0 .* non-convex"):
         JointWeights(**{field: -1.0})
@@ -158,3 +159,59 @@ def test_without_the_implied_hvac_bound_the_optimum_is_the_same_and_osqp_polishe
     assert osqp.result.info["polish_status"] == 1
     assert osqp.objective == pytest.approx(original.objective, rel=1e-4)
     assert _dynamics_residual(osqp) < 1e-6
+
+
+def _soft_cost(problem, solution, name: str) -> float:
+    return float(np.asarray(solution.value(dict(problem.ocp.cost_terms)[name])).item())
+
+
+@pytest.mark.parametrize(("linear", "quadratic"), [(1.0e3, 1.0e3), (0.0, 1.0e3)], ids=["linear+quadratic", "quadratic"])
+def test_the_quadratic_comfort_penalty_costs_its_closed_form_and_osqp_agrees_with_clarabel(joint, linear, quadratic):
+    """With ``comfort_violation_quadratic`` the slack still equals the band violation (its cost rises for s ≥ 0)
+    and the soft-comfort cost is ``linear · Σ v + quadratic · Σ v²`` of the violation v recomputed from the zones;
+    Clarabel, Ipopt and the OSQP profile agree on the modified QP, with the band binding."""
+    cluster, grid_model, grid = joint[:3]
+    weights = JointWeights(comfort_violation=linear, comfort_violation_quadratic=quadratic)
+    problem = joint_problem(cluster, grid_model, grid, weights=weights, implied_bounds=False)
+    clarabel = problem.solver("clarabel").solve(WARM, require_optimal=True)
+    zone = clarabel.value(problem.zone)[:, 1:]
+    violation = np.maximum.reduce([WARM["lower"] - zone, zone - WARM["upper"], np.zeros_like(zone)])
+    assert violation.max() > 0.1  # K: the band binds
+    np.testing.assert_allclose(clarabel.value(problem.comfort_violation), violation, atol=1e-6)
+    expected = linear * violation.sum() + quadratic * np.sum(violation**2)
+    assert _soft_cost(problem, clarabel, "soft_comfort") == pytest.approx(expected, rel=1e-6, abs=1e-6)
+    osqp = problem.solver("osqp_joint").solve(WARM, require_optimal=True)
+    assert osqp.objective == pytest.approx(clarabel.objective, rel=1e-4)
+    ipopt = problem.solver("ipopt").solve(WARM, require_optimal=True)
+    assert ipopt.objective == pytest.approx(clarabel.objective, rel=1e-4)
+
+
+def test_the_quadratic_slack_weights_are_curvature_in_si_units():
+    """Hessian of the SI QP on the slacks: 2 · w_q on the comfort slack (K), 2 · w_q / (2π)² on the frequency
+    slack (rad/s, the weight is per Hz²); default weights leave the QP exactly as without the option."""
+    cluster = generate_population({"medium_office": 2}, seed=2).cluster
+    grid_model = swing_model(case9(), building_bus=[5, 7])
+    grid = MultiRateGrid.from_steps(300.0, 30.0, 1)
+    weights = JointWeights(comfort_violation_quadratic=7.0, frequency_violation_quadratic=3.0)
+    t = joint_problem(cluster, grid_model, grid, weights=weights).ocp.transcribe(scaling="none")
+    hessian = t.P.diagonal()
+    np.testing.assert_allclose(hessian[t.variable_slices["soft_comfort_violation"]], 14.0, rtol=1e-12)
+    np.testing.assert_allclose(hessian[t.variable_slices["soft_frequency_violation"]], 6.0 / (2.0 * np.pi) ** 2,
+                               rtol=1e-12)
+    default = joint_problem(cluster, grid_model, grid).ocp.transcribe(scaling="none")
+    zero = joint_problem(cluster, grid_model, grid, weights=JointWeights(comfort_violation_quadratic=0.0))
+    zero = zero.ocp.transcribe(scaling="none")
+    assert (default.P != zero.P).nnz == 0 and (default.A != zero.A).nnz == 0
+    np.testing.assert_array_equal(default.vectors(default.parameter_vector(), scaled=False)["q"],
+                                  zero.vectors(zero.parameter_vector(), scaled=False)["q"])
+    assert not np.any(default.P.diagonal()[default.variable_slices["soft_comfort_violation"]])
+
+
+def test_a_purely_quadratic_penalty_keeps_the_bound_soft():
+    cluster = generate_population({"medium_office": 2}, seed=2).cluster
+    grid_model = swing_model(case9(), building_bus=[5, 7])
+    grid = MultiRateGrid.from_steps(300.0, 30.0, 1)
+    soft = joint_problem(cluster, grid_model, grid,
+                         weights=JointWeights(comfort_violation=0.0, comfort_violation_quadratic=1.0))
+    hard = joint_problem(cluster, grid_model, grid, weights=JointWeights(comfort_violation=0.0))
+    assert soft.comfort_violation is not None and hard.comfort_violation is None

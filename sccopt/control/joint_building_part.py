@@ -69,9 +69,9 @@ def declare_building_part(ocp: OptimalControlProblem, cluster: BuildingCluster, 
     if w.plan:
         ocp.add_cost(w.plan * ca.sumsqr((cooling - p["plan"]) / ca.DM(capacity)), "plan")
     slack = None
-    if w.comfort_violation:
+    if w.comfort_violation or w.comfort_violation_quadratic:
         slack = soft_band(ocp, p["lower"], zone[:, 1:], p["upper"], w.comfort_violation, 0.1, "soft_comfort",
-                          slow.step)
+                          slow.step, quadratic_weight=w.comfort_violation_quadratic)
     else:
         ocp.bounded(p["lower"], zone[:, 1:], p["upper"], "comfort", time_step=slow.step)
     return BuildingPart(p, wall, zone, cooling, capacity, slack)

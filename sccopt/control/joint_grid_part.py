@@ -47,19 +47,26 @@ class GridPart:
 
 
 def soft_band(ocp: OptimalControlProblem, lower, expression: ca.MX, upper, weight: float, scale: float,
-              name: str, time_step: float | None = None) -> ca.MX:
-    """``lower − s ≤ expression ≤ upper + s`` with one slack ``s ≥ 0`` per entry, cost ``weight · Σ s``.
+              name: str, time_step: float | None = None, quadratic_weight: float = 0.0) -> ca.MX:
+    """``lower − s ≤ expression ≤ upper + s`` with one slack ``s ≥ 0`` per entry, cost
+    ``weight · Σ s + quadratic_weight · Σ s²``.
 
     A value cannot lie below ``lower`` and above ``upper`` at once (``lower ≤ upper``), so one
     slack per entry is the same penalty as a slack per side (:meth:`OptimalControlProblem.soft_bounded`)
-    with half the slack variables. ``scale``: the slack's nominal magnitude (K, rad/s); ``time_step``
-    (s): the columns are consecutive times that far apart (for shifted warm starts).
+    with half the slack variables. ``weight`` ($ per unit of slack) makes it an exact L1 penalty;
+    ``quadratic_weight`` ($ per unit²; 0: none, the QP as before) adds curvature on the slack — a
+    convex penalty that changes the optimum only where the band is violated. ``scale``: the slack's
+    nominal magnitude (K, rad/s); ``time_step`` (s): the columns are consecutive times that far
+    apart (for shifted warm starts).
     """
     rows, cols = expression.shape
     slack = ocp.variable(rows, cols, f"{name}_violation", lower=0.0, scale=scale, time_step=time_step)
     ocp.bounded(lower, expression + slack, np.inf, f"{name}_lower", time_step=time_step)
     ocp.bounded(-np.inf, expression - slack, upper, f"{name}_upper", time_step=time_step)
-    ocp.add_cost(weight * ca.sum1(ca.sum2(slack)), name)
+    cost = weight * ca.sum1(ca.sum2(slack))
+    if quadratic_weight:
+        cost = cost + quadratic_weight * ca.sumsqr(slack)
+    ocp.add_cost(cost, name)
     return slack
 
 
@@ -134,7 +141,8 @@ def declare_grid_part(ocp: OptimalControlProblem, grid_model: GridModel, grid: M
     if w.ramp:
         ocp.add_cost(w.ramp * ca.sumsqr(steps * net.base_mva), "ramp")
     slack = None
-    if w.frequency_violation:
-        band = 2.0 * np.pi * frequency_band_hz
-        slack = soft_band(ocp, -band, omega, band, w.frequency_violation * to_hz, 0.01, "soft_frequency", h_fast)
+    if w.frequency_violation or w.frequency_violation_quadratic:
+        band = 2.0 * np.pi * frequency_band_hz  # the slack is in rad/s: weights per Hz (per Hz²) converted
+        slack = soft_band(ocp, -band, omega, band, w.frequency_violation * to_hz, 0.01, "soft_frequency", h_fast,
+                          quadratic_weight=w.frequency_violation_quadratic * to_hz**2)
     return GridPart(q, grid_state, power, bus_hvac, hvac_pu, omega, slack)

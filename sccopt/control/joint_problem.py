@@ -52,6 +52,13 @@ class JointWeights:
     plan : $ per (cooling change / capacity)² from the building plan, per building and slow step
     comfort_violation : $ per K of soft comfort-bound violation per building and slow point
     frequency_violation : $ per Hz of soft frequency-band violation per bus and fast point
+    comfort_violation_quadratic : $ per K² of the squared comfort-bound violation per building and slow
+        point, added to the linear penalty (default 0: the exact L1 penalty alone, docs/joint.md)
+    frequency_violation_quadratic : $ per Hz² of the squared frequency-band violation per bus and fast
+        point, added to the linear penalty (default 0)
+
+    The comfort bound is soft when its linear or its quadratic weight is positive, hard when both are 0;
+    the frequency band is soft likewise, and left out when both of its weights are 0.
     """
 
     generator_cost: float = 1.0
@@ -62,6 +69,8 @@ class JointWeights:
     plan: float = 1.0
     comfort_violation: float = 1.0e3
     frequency_violation: float = 1.0e5
+    comfort_violation_quadratic: float = 0.0
+    frequency_violation_quadratic: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -163,7 +163,8 @@ SECTIONS: dict[str, dict[str, Key]] = {
                            "(the upper level; its bounds and cooling plan enter the joint QP); default none"),
         "weights": Key("table", default=None,
                        doc="joint_mpc: cost weights (keys of JointWeights: generator_cost, comfort, frequency, "
-                           "angle_spread, ramp, plan, comfort_violation, frequency_violation; docs/joint.md)"),
+                           "angle_spread, ramp, plan, comfort_violation, frequency_violation, "
+                           "comfort_violation_quadratic, frequency_violation_quadratic; docs/joint.md)"),
         "frequency_band_hz": Key("float", default=None, positive=True,
                                  doc="joint_mpc: soft band of every bus frequency, Hz (default 0.05)"),
         "ramp_limit_mw_per_min": Key("float", default=None, positive=True,
