@@ -48,7 +48,7 @@ class BareOsqp:
     def __init__(self, transcription, p: np.ndarray, settings: dict) -> None:
         import osqp
 
-        self.transcription = transcription
+        self.transcription, self.p = transcription, p
         problem = transcription.sparse_problem(p, scaled=True)
         self.rows = problem.bounded_variables()  # identity rows for bounded variables, as the backend's default
         form = problem.osqp_form(self.rows)
@@ -57,8 +57,9 @@ class BareOsqp:
         self.solver.setup(_csc32(form["P"]), form["q"], _csc32(form["A"]), form["l"], form["u"], **settings)
         self.setup_time = time.perf_counter() - started
 
-    def solve(self, p: np.ndarray | None = None) -> tuple[float, int, float]:
-        """``(seconds of update + solve, iterations, SI objective)`` at parameters ``p``."""
+    def solve(self, p: np.ndarray | None = None) -> tuple[float, int, float, int]:
+        """``(seconds of update + solve, iterations, SI objective, polish status)`` at parameters ``p``
+        (bare OSQP has no remedy for a failed polish: its answer is then the unpolished iterate)."""
         t = self.transcription
         if p is not None:
             v = t.vectors(p, scaled=True)
@@ -70,8 +71,15 @@ class BareOsqp:
         result = self.solver.solve(raise_error=False)
         elapsed = time.perf_counter() - started
         assert result.info.status == "solved", result.info.status
-        problem = t.sparse_problem(p if p is not None else t.parameter_vector(), scaled=True)
-        return elapsed, int(result.info.iter), problem.objective(np.array(result.x)) / t.objective_scale
+        self.p = self.p if p is None else p
+        problem = t.sparse_problem(self.p, scaled=True)
+        return (elapsed, int(result.info.iter), problem.objective(np.array(result.x)) / t.objective_scale,
+                int(result.info.status_polish))
+
+
+def _relative_to(reference: float):
+    """``objective ↦ |objective − reference| / |reference|`` (nan for a nan reference)."""
+    return lambda objective: abs(objective - reference) / abs(reference)
 
 
 def community(n: int, slow_steps: int):
@@ -159,8 +167,9 @@ def measure(n: int, args, settings: dict) -> dict:
         zones = 23.0 + 0.3 * np.sin(1.0 + np.arange(args.resolves + 1))  # initial-zone: a new state per solve
         times = {mode: [] for mode in solvers} | {"bare": [], "clarabel": []}
         its = {mode: [] for mode in times}
+        repairs = {mode: [] for mode in solvers}  # repair_polish used
         polish = {mode: [] for mode in solvers}  # OSQP polish status (1 = successful) / tightenings per re-solve
-        errors, bare, previous = [], None, None
+        errors, bare_errors, bare, previous, bare_polish = [], [], None, None, []
         for k in range(args.resolves + 1):
             if kind == "next-window":
                 v = next_window(rng, cluster, grid_model, grid, problem, previous)
@@ -175,34 +184,43 @@ def measure(n: int, args, settings: dict) -> dict:
             if bare is None:
                 bare = BareOsqp(tr, p, settings)
                 b = bare.solve()
-                first = {mode: r for mode, r in results.items()}
-                print(f"      [{kind}] first solve: sccopt osqp {next(iter(first.values())).timings['total']:.3f} s "
-                      f"({next(iter(first.values())).iterations} it), bare osqp setup + solve "
-                      f"{bare.setup_time + b[0]:.3f} s ({b[1]} it), clarabel {c.timings['total']:.3f} s")
+                r = next(iter(results.values()))
+                off = _relative_to(c.objective if c.ok else np.nan)
+                print(f"      [{kind}] first solve: sccopt osqp {r.timings['total']:.3f} s ({r.iterations} it, "
+                      f"polish status {r.result.info.get('polish_status')}, repaired {r.result.info.get('repaired')}, "
+                      f"{off(r.objective):.1e} off clarabel), bare osqp setup + solve {bare.setup_time + b[0]:.3f} s "
+                      f"({b[1]} it, polish status {b[3]}, {off(b[2]):.1e} off), clarabel {c.timings['total']:.3f} s")
             else:
                 b = bare.solve(p)
                 for mode, r in results.items():
                     times[mode].append(r.timings["total"])
                     its[mode].append(r.iterations)
                     polish[mode].append(f"{r.result.info.get('polish_status')}/{r.result.info.get('retries')}")
+                    repairs[mode].append(r.result.info.get("repaired"))
                 times["bare"].append(b[0])
                 its["bare"].append(b[1])
+                bare_polish.append(b[3])
                 times["clarabel"].append(c.timings["total"])
                 its["clarabel"].append(c.iterations)
                 reference_objective = c.objective if c.ok else np.nan  # Clarabel fails now and then (docs/joint.md)
                 errors += [abs(r.objective - reference_objective) / abs(reference_objective) for r in results.values()]
+                bare_errors.append(abs(b[2] - reference_objective) / abs(reference_objective))
             previous = c if c.ok else next(iter(results.values()))
         medians = {key: float(np.median(t)) for key, t in times.items()}
         for mode in solvers:
             label = "shifted warm start" if mode == "on" else "warm start (unshifted)"
+            repaired = sum(bool(r) for r in repairs[mode])
             print(f"      [{kind}] sccopt osqp, {label}: re-solve median {medians[mode]:.3f} s, max "
                   f"{max(times[mode]):.3f} s ({'/'.join(map(str, its[mode]))} it); ratio sccopt/bare "
-                  f"{medians[mode] / medians['bare']:.2f}; polish status/tightenings {' '.join(polish[mode])}")
+                  f"{medians[mode] / medians['bare']:.2f}; polish status/tightenings {' '.join(polish[mode])}; "
+                  f"repaired in sccopt {repaired} of {len(repairs[mode])}")
         print(f"      [{kind}] bare osqp: re-solve median {medians['bare']:.3f} s, max {max(times['bare']):.3f} s "
-              f"({'/'.join(map(str, its['bare']))} it)")
+              f"({'/'.join(map(str, its['bare']))} it; polish status {' '.join(map(str, bare_polish))}, "
+              "1 = successful, else the unpolished iterate)")
         print(f"      [{kind}] clarabel: re-solve median {medians['clarabel']:.3f} s "
               f"({'/'.join(map(str, its['clarabel']))} it); objective osqp vs clarabel: largest relative difference "
-              f"{np.nanmax(errors) if np.isfinite(errors).any() else np.nan:.1e} "
+              f"{np.nanmax(errors) if np.isfinite(errors).any() else np.nan:.1e}, bare osqp vs clarabel "
+              f"{np.nanmax(bare_errors) if np.isfinite(bare_errors).any() else np.nan:.1e} "
               f"(clarabel failed {int(np.isnan(errors).sum()) // max(len(solvers), 1)} of {args.resolves})")
         out[kind] = {**medians, "max": {key: max(t) for key, t in times.items()}}
     return out

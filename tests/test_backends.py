@@ -339,3 +339,104 @@ def test_highs_starts_from_a_given_basis(building):
     third.start_from_basis(np.full_like(columns, 9), rows)
     with pytest.raises(SccoptInputError, match="status 9 is not a HiGHS basis status"):
         third.solve()
+
+
+def _capped_simplex(c: np.ndarray, total: float) -> np.ndarray:
+    """Closed form of min ½‖x − c‖² s.t. Σx = total, 0 ≤ x ≤ 1: x = clip(c − τ, 0, 1), τ by bisection."""
+    low, high = c.min() - 1.0, c.max()
+    for _ in range(200):
+        tau = 0.5 * (low + high)
+        low, high = (tau, high) if np.clip(c - tau, 0.0, 1.0).sum() > total else (low, tau)
+    return np.clip(c - 0.5 * (low + high), 0.0, 1.0)
+
+
+def _simplex_qp(c: np.ndarray, total: float):
+    n = c.size
+    P = sp.identity(n, format="csc")
+    A = sp.vstack([np.ones((1, n)), sp.identity(n)], format="csr")  # the sum row, then the bound rows
+    lo = np.concatenate([[total], np.zeros(n)])
+    hi = np.concatenate([[total], np.ones(n)])
+    return P, -c, A, lo, hi
+
+
+def test_repair_polish_adds_the_bounds_the_guess_missed():
+    from sccopt.backends.osqp_backend import repair_polish
+
+    c = np.array([1.8, 1.2, 0.9, 0.4, 0.1, -0.6, -1.4])
+    truth = _capped_simplex(c, 2.5)
+    assert 0 < np.sum((truth > 0) & (truth < 1)) < c.size  # some bounds active, some not
+    P, q, A, lo, hi = _simplex_qp(c, 2.5)
+    # an iterate whose duals say nothing about the bounds: the first guess has the sum row only
+    x, y, kkt = repair_polish(P, A, q, lo, hi, np.full(c.size, 2.5 / c.size), np.zeros(A.shape[0]), 1e-6, 1e-6)
+    assert x is not None and kkt["passes"] > 1
+    np.testing.assert_allclose(x, truth, atol=1e-8)
+    assert kkt["primal"] <= kkt["primal_tol"] and kkt["dual"] <= kkt["dual_tol"]
+    assert np.all(y[1:][truth <= 0] <= 0) and np.all(y[1:][truth >= 1] >= 0)  # sign-correct bound duals
+
+
+def test_repair_polish_drops_a_wrong_bound_or_refuses_it(monkeypatch):
+    import sccopt.backends.osqp_backend as module
+
+    # min ½(x − 0.5)², 0 ≤ x ≤ 1: an iterate claiming the lower bound active (y < 0) polishes to x = 0,
+    # whose bound dual has the wrong sign: the next pass drops the bound (x = 0.5, the optimum) ...
+    P, A = sp.identity(1, format="csc"), sp.identity(1, format="csr")
+    args = (P, A, np.array([-0.5]), np.zeros(1), np.ones(1), np.zeros(1), np.array([-1.0]), 1e-6, 1e-6)
+    x, y, kkt = module.repair_polish(*args)
+    np.testing.assert_allclose(x, [0.5], atol=1e-12)
+    assert y[0] == 0.0 and kkt["passes"] == 2
+    # ... and with one pass only, the KKT check refuses the wrong point
+    monkeypatch.setattr(module, "REPAIR_PASSES", 1)
+    x, y, kkt = module.repair_polish(*args)
+    assert x is None and kkt["dual"] > kkt["dual_tol"]
+
+
+def test_osqp_repair_polish_is_used_when_polish_fails(monkeypatch):
+    import sccopt.backends.osqp_backend as module
+
+    c = np.array([1.5, 0.7, 0.2, -0.3, -1.1])
+    truth = _capped_simplex(c, 1.7)
+    problem = sparse_problem(sp.identity(c.size), -c, np.ones((1, c.size)), [1.7], [1.7], np.zeros(c.size),
+                             np.ones(c.size))
+    monkeypatch.setattr(module, "POLISH_SUCCESS", 99)  # as if every OSQP polish failed
+    backend = get_backend("osqp", eps_abs=1e-3, eps_rel=1e-3, repair_polish=1e-3)
+    backend.setup(problem)
+    result = backend.solve()
+    assert result.status is SolveStatus.OPTIMAL and result.info["repaired"]
+    np.testing.assert_allclose(result.y, truth, atol=1e-8)  # exact, although ADMM stopped at 1e-3
+    x, _, _ = backend.primal_dual()
+    np.testing.assert_allclose(x, truth, atol=1e-8)  # the next solve starts from the repaired point
+
+
+def test_osqp_repair_polish_option_is_checked():
+    for bad in ("yes", True, 0.0, 2.0):
+        with pytest.raises(SccoptInputError, match=f"repair_polish = {bad!r} is not allowed"):
+            get_backend("osqp", repair_polish=bad)
+
+
+def test_kkt_residuals_count_a_wrong_sign_dual_as_dual_infeasibility():
+    from sccopt.backends.osqp_backend import kkt_residuals
+
+    # min ½(x − 0.5)², 0 ≤ x ≤ 1: the optimum x = 0.5, y = 0 has zero residuals; x = 0 with y = +0.5 is
+    # stationary (x − 0.5 + y = 0) but a positive dual belongs to an upper bound, and x = 0 is at the lower
+    P, A = sp.identity(1, format="csc"), sp.identity(1, format="csr")
+    right = kkt_residuals(P, A, np.array([-0.5]), np.zeros(1), np.ones(1), np.array([0.5]), np.zeros(1), 1e-6, 1e-6)
+    assert right["primal"] == 0.0 and right["dual"] == 0.0
+    wrong = kkt_residuals(P, A, np.array([-0.5]), np.zeros(1), np.ones(1), np.zeros(1), np.array([0.5]), 1e-6, 1e-6)
+    assert wrong["dual"] == pytest.approx(0.5)  # y = +0.5 at the lower bound is not a valid dual
+
+
+def test_osqp_tightened_solve_restores_tolerances_and_rho(monkeypatch):
+    import sccopt.backends.osqp_backend as module
+
+    c = np.array([1.5, 0.7, 0.2, -0.3, -1.1])
+    problem = sparse_problem(sp.identity(c.size), -c, np.ones((1, c.size)), [1.7], [1.7], np.zeros(c.size),
+                             np.ones(c.size))
+    monkeypatch.setattr(module, "_polish_failed", lambda result: True)  # every polish fails: tighten to the floor
+    backend = get_backend("osqp", eps_abs=1e-3, eps_rel=1e-3, rho=0.02, tighten_until_polished=1e-6)
+    backend.setup(problem)
+    result = backend.solve()
+    assert result.info["retries"] == 3 and result.info["eps"] == pytest.approx(1e-6)
+    np.testing.assert_allclose(result.y, _capped_simplex(c, 1.7), atol=1e-4)
+    settings = backend._solver._solver.get_settings()  # the C solver's current settings
+    assert settings.eps_abs == 1e-3 and settings.eps_rel == 1e-3
+    assert settings.rho == pytest.approx(0.02)  # not the rho OSQP adapted to while tightening

@@ -13,6 +13,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from sccopt.backends.base import Backend, BackendResult, SolveStatus
 from sccopt.errors import SccoptInputError
@@ -31,6 +32,12 @@ TIGHTEN_FACTOR = 10.0
 BOUND_ROWS = ("finite", "all")
 #: OSQP's polish status "successful" (``info.status_polish``).
 POLISH_SUCCESS = 1
+#: ``repair_polish``: regularisation of the reduced KKT system (as OSQP's ``delta``), refinement steps, and how
+#: many times the active-set guess is corrected (violated rows added, wrong-sign rows dropped) before giving up.
+REPAIR_DELTA, REPAIR_REFINE, REPAIR_PASSES = 1e-6, 10, 5
+#: ``repair_polish``: a row violated by more than this share of the accepted residual joins the active set
+#: (a wrong-sign dual above it leaves).
+REPAIR_SLACK = 1e-3
 
 
 class OsqpBackend(Backend):
@@ -53,7 +60,19 @@ class OsqpBackend(Backend):
       variable needs no row; on the 300-building joint QP 12,144 rows instead of 28,116, and the
       first solve took 150 ADMM iterations instead of 1,140). An update that gives a variable
       without a row a finite bound sets the solver up again (``resetups`` counts it; the warm
-      start is lost once).
+      start is lost once);
+    - ``repair_polish`` (a fraction, default None = off; the joint profile: 1e-3): a polished point
+      must have KKT residuals (:func:`kkt_residuals`: primal, and dual with sign-correct duals) below
+      this fraction of OSQP's termination tolerances at ``eps_abs``/``eps_rel``. When OSQP's polish
+      fails, or "succeeds" above it (its reduced KKT system near singular, 10 refinement steps not
+      enough: on one 2,500-building window 2.8e-3 of the tolerance and 7.6e-5 off Clarabel's
+      objective), sccopt polishes again (:func:`repair_polish`: the active-set guess corrected by
+      primal–dual active-set steps) and accepts that point only below the fraction; the solver is
+      then warm-started from it. Tried before ``tighten_until_polished``. ``info["repaired"]`` says
+      whether it was used, ``info["kkt"]`` the residuals checked;
+    - after a tightened solve (``tighten_until_polished``) the configured ``rho`` is restored:
+      OSQP keeps the rho it adapted to during a solve, and the one reached after thousands of
+      tight iterations slowed the following re-solves about twofold.
 
     Unknown settings raise :class:`~sccopt.errors.SccoptInputError`. Duals are OSQP's ``y`` for
     the rows of ``A`` (positive on an active upper bound).
@@ -76,6 +95,12 @@ class OsqpBackend(Backend):
         if rows not in BOUND_ROWS:
             raise SccoptInputError(f"OSQP option bound_rows = {rows!r} is not known; allowed: {', '.join(BOUND_ROWS)}")
         self.bound_rows = rows
+        repair = merged.pop("repair_polish", None)
+        if repair is not None and (isinstance(repair, bool) or not isinstance(repair, (int, float))
+                                   or not 0 < repair <= 1):
+            raise SccoptInputError(f"OSQP option repair_polish = {repair!r} is not allowed; a fraction of the "
+                                   "tolerances in (0, 1] (e.g. 1e-3) or None is required")
+        self.repair = None if repair is None else float(repair)
         self.resetups = 0
         super().__init__(**merged)
         self._solver = None
@@ -98,6 +123,8 @@ class OsqpBackend(Backend):
                                    "polishing, max_iter, time_limit, rho, ...) and accept_inaccurate") from None
         self._solver = solver
         self._last = None
+        self._kkt = None  # (full P, stacked A as csr) for repair_polish, built at its first use
+        self._checked = None  # the last KKT residuals checked by repair_polish
 
     def update(self, *, q=None, l=None, u=None, lb=None, ub=None, offset=None) -> None:  # noqa: E741
         """Pass the changed vectors to ``OSQP.update`` (the factorisation is kept)."""
@@ -132,19 +159,23 @@ class OsqpBackend(Backend):
                 raise SccoptInputError(f"warm_start has shape {x.shape}; ({problem.n_variables},) is required")
             self._solver.warm_start(x=x)
         started = time.perf_counter()
-        result, iterations, eps, retries = self._solve_polished()
+        result, iterations, eps, retries, repaired = self._solve_polished()
         elapsed = time.perf_counter() - started
         status_value, text = result.info.status_val, result.info.status
-        finite = result.x is not None and np.all(np.isfinite(result.x)) and np.all(np.isfinite(result.y))
-        self._last = (np.array(result.x), np.array(result.y)) if finite else None
+        x_out, y_out = (repaired[0], repaired[1]) if repaired else (result.x, result.y)
+        finite = x_out is not None and np.all(np.isfinite(x_out)) and np.all(np.isfinite(y_out))
+        self._last = (np.array(x_out), np.array(y_out)) if finite else None
         codes = osqp.SolverStatus
-        info: dict[str, Any] = {"polish_status": int(result.info.status_polish), "eps": eps, "retries": retries}
-        if status_value == codes.OSQP_SOLVED or (status_value == codes.OSQP_SOLVED_INACCURATE
-                                                 and self.accept_inaccurate):
-            info["inaccurate"] = status_value != codes.OSQP_SOLVED
-            y = np.array(result.x)
+        info: dict[str, Any] = {"polish_status": int(result.info.status_polish), "eps": eps, "retries": retries,
+                                "repaired": repaired is not None}
+        if self._checked is not None:
+            info["kkt"] = self._checked
+        if repaired or status_value == codes.OSQP_SOLVED or (status_value == codes.OSQP_SOLVED_INACCURATE
+                                                             and self.accept_inaccurate):
+            info["inaccurate"] = status_value != codes.OSQP_SOLVED and not repaired
+            y = np.array(x_out)
             return BackendResult(SolveStatus.OPTIMAL, text, y, problem.objective(y), iterations, elapsed,
-                                 duals=np.array(result.y[: problem.n_rows]), info=info)
+                                 duals=np.array(y_out[: problem.n_rows]), info=info)
         common = {codes.OSQP_PRIMAL_INFEASIBLE: SolveStatus.INFEASIBLE,
                   codes.OSQP_PRIMAL_INFEASIBLE_INACCURATE: SolveStatus.INFEASIBLE,
                   codes.OSQP_DUAL_INFEASIBLE: SolveStatus.UNBOUNDED,
@@ -174,20 +205,35 @@ class OsqpBackend(Backend):
                                 y=np.concatenate([y, np.asarray(bound_duals, dtype=float)[self._rows]]))
 
     def _solve_polished(self):
-        """One OSQP solve; with ``tighten_until_polished``, continued at tighter tolerances while
-        polishing fails. Returns ``(result, total iterations, final eps_rel, retries)``."""
-        import osqp
-
+        """One OSQP solve; a failed or inexact polish repaired (``repair_polish``), else tightened
+        (``tighten_until_polished``). Returns ``(result, total iterations, final eps_rel, retries,
+        repaired)``; ``repaired`` is ``(x, y)`` of an accepted sccopt polish or None."""
         result = self._solver.solve(raise_error=False)
         iterations = int(result.info.iter)
         settings = self._solver.settings
         eps_abs, eps_rel = given = float(settings.eps_abs), float(settings.eps_rel)
         eps, retries = eps_rel, 0
-        if self.tighten_floor is None or not settings.polishing:
-            return result, iterations, eps, retries
+        self._checked = None
+        if not settings.polishing or not _solved(result):
+            return result, iterations, eps, retries, None
+        if self.repair is not None:
+            P, A, lo, hi = self._kkt_data()
+            x, y = np.array(result.x), np.array(result.y)
+            if result.info.status_polish == POLISH_SUCCESS:
+                self._checked = kkt_residuals(P, A, self.problem.q, lo, hi, x, y, eps_abs, eps_rel)
+                if _within(self._checked, self.repair):
+                    return result, iterations, eps, retries, None
+            x, y, kkt = repair_polish(P, A, self.problem.q, lo, hi, x, y, eps_abs, eps_rel, fraction=self.repair)
+            self._checked = kkt or self._checked
+            if x is not None:
+                self._solver.warm_start(x=x, y=y)
+                return result, iterations, eps, retries, (x, y)
+            if result.info.status_polish == POLISH_SUCCESS:  # OSQP's inexact polish is still the better answer
+                return result, iterations, eps, retries, None
+        if self.tighten_floor is None or not _polish_failed(result):
+            return result, iterations, eps, retries, None
         try:
-            while (result.info.status_val in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
-                   and result.info.status_polish != POLISH_SUCCESS and max(eps_abs, eps_rel) > self.tighten_floor):
+            while _polish_failed(result) and max(eps_abs, eps_rel) > self.tighten_floor * (1 + 1e-9):  # not 1e-3/10³
                 eps_abs = max(eps_abs / TIGHTEN_FACTOR, self.tighten_floor)
                 eps_rel = max(eps_rel / TIGHTEN_FACTOR, self.tighten_floor)
                 self._solver.update_settings(eps_abs=eps_abs, eps_rel=eps_rel)
@@ -195,9 +241,114 @@ class OsqpBackend(Backend):
                 iterations += int(result.info.iter)
                 eps, retries = eps_rel, retries + 1
         finally:
-            if retries:
-                self._solver.update_settings(eps_abs=given[0], eps_rel=given[1])
-        return result, iterations, eps, retries
+            if retries:  # the configured tolerances and rho (OSQP keeps the rho it adapted to)
+                rho = float(self.options.get("rho", 0.1))
+                self._solver.update_settings(eps_abs=given[0], eps_rel=given[1], rho=rho)
+        return result, iterations, eps, retries, None
+
+    def _kkt_data(self):
+        """``(full P, stacked A as csr, l, u)`` of OSQP's form (matrices built once per setup)."""
+        p = self.problem
+        if self._kkt is None:
+            self._kkt = (sp.csc_matrix(p.P, dtype=float),
+                         sp.vstack([sp.csr_matrix(p.A), sp.identity(p.n_variables, format="csr")[self._rows]],
+                                   format="csr"))
+        return (*self._kkt, np.concatenate([p.l, p.lb[self._rows]]), np.concatenate([p.u, p.ub[self._rows]]))
+
+
+def _solved(result) -> bool:
+    """True if OSQP ended solved or solved inaccurate."""
+    import osqp
+
+    return result.info.status_val in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+
+
+def _within(kkt: dict, fraction: float) -> bool:
+    """True if the residuals of :func:`kkt_residuals` are below ``fraction`` of their tolerances."""
+    return kkt["primal"] <= fraction * kkt["primal_tol"] and kkt["dual"] <= fraction * kkt["dual_tol"]
+
+
+def kkt_residuals(P, A, q, l, u, x, y, eps_abs: float, eps_rel: float) -> dict:  # noqa: E741
+    """KKT residuals of ``(x, y)`` for ``min ½xᵀPx + qᵀx, l ≤ Ax ≤ u`` and OSQP's tolerances for them.
+
+    ``primal = ‖Ax − Π(Ax)‖∞``; ``dual = ‖Px + q + Aᵀỹ‖∞`` where ``ỹ`` keeps a dual only if its sign
+    agrees with a bound the row is at (within the primal tolerance; ``y < 0`` at a lower, ``> 0`` at an
+    upper bound, any sign on an equality row) — so a dual of the wrong sign counts as dual
+    infeasibility. Tolerances as OSQP's termination test: ``eps_abs + eps_rel·max(‖Ax‖∞)`` and
+    ``eps_abs + eps_rel·max(‖Px‖∞, ‖Aᵀỹ‖∞, ‖q‖∞)``. ``P`` is the full symmetric matrix.
+    """
+    z = A @ x
+    primal_tol = eps_abs + eps_rel * float(np.max(np.abs(z), initial=0.0))
+    at_lower, at_upper = z - l <= primal_tol, u - z <= primal_tol
+    y = np.where((l == u) | ((y < 0) & at_lower) | ((y > 0) & at_upper), y, 0.0)
+    Px, Aty = P @ x, A.T @ y
+    return {"primal": float(np.max(np.maximum(l - z, 0.0) + np.maximum(z - u, 0.0), initial=0.0)),
+            "dual": float(np.max(np.abs(Px + q + Aty), initial=0.0)), "primal_tol": primal_tol,
+            "dual_tol": eps_abs + eps_rel * max(float(np.max(np.abs(v), initial=0.0)) for v in (Px, Aty, q))}
+
+
+def _polish_failed(result) -> bool:
+    """True if OSQP solved (accurately or not) but its polish did not succeed."""
+    import osqp
+
+    codes = osqp.SolverStatus
+    return (result.info.status_val in (codes.OSQP_SOLVED, codes.OSQP_SOLVED_INACCURATE)
+            and result.info.status_polish != POLISH_SUCCESS)
+
+
+def repair_polish(P, A, q, l, u, x, y, eps_abs: float, eps_rel: float, fraction: float = 1.0):  # noqa: E741
+    """Polish ``min ½xᵀPx + qᵀx, l ≤ Ax ≤ u`` from an iterate ``(x, y)``: ``(x, y, kkt)`` or ``(None, None, kkt)``.
+
+    The active set starts as OSQP's guess (lower where ``Ax − l < −y``, upper where ``u − Ax < y``).
+    The equality-constrained KKT system on it, regularised by ``REPAIR_DELTA`` (quasi-definite: an
+    LU without pivoting on a symmetric minimum-degree ordering) and refined ``REPAIR_REFINE`` times,
+    gives the polished point. Rows it violates join the active set, inequality rows whose dual has the
+    wrong sign leave it (a primal–dual active-set step; both beyond ``REPAIR_SLACK·fraction`` of the
+    tolerance), and it is solved again, up to ``REPAIR_PASSES`` times. The last point whose
+    :func:`kkt_residuals` are below ``fraction`` of OSQP's tolerances is returned. ``P`` is the full
+    symmetric matrix; ``kkt`` the residuals of the last pass plus ``passes``.
+    """
+    n = P.shape[0]
+    equality = l == u
+    z = A @ x
+    lower = z - l < -y
+    upper = (u - z < y) & ~lower
+    kkt: dict[str, float] = {}
+    best = None
+    for passes in range(1, REPAIR_PASSES + 1):
+        active = np.flatnonzero(lower | upper)
+        reduced = A[active]
+        target = np.where(lower[active], l[active], u[active])
+        K = sp.bmat([[P, reduced.T], [reduced, None]], format="csc")
+        regularised = (K + sp.diags(np.concatenate([np.full(n, REPAIR_DELTA), np.full(active.size, -REPAIR_DELTA)]))
+                       ).tocsc()
+        try:
+            factor = spla.splu(regularised, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                               options={"SymmetricMode": True})
+        except RuntimeError:  # singular even regularised
+            break
+        rhs = np.concatenate([-q, target])
+        solution = factor.solve(rhs)
+        for _ in range(REPAIR_REFINE):
+            solution += factor.solve(rhs - K @ solution)
+        x_new = solution[:n]
+        y_new = np.zeros(l.size)
+        y_new[active] = solution[n:]
+        wrong = ~equality & ((lower & (y_new > 0.0)) | (upper & (y_new < 0.0)))  # an inactive row held active
+        dropped = np.abs(np.where(wrong, y_new, 0.0))
+        y_new[wrong] = 0.0
+        kkt = kkt_residuals(P, A, q, l, u, x_new, y_new, eps_abs, eps_rel) | {"passes": passes}
+        if _within(kkt, fraction):
+            best = (x_new, y_new, kkt)
+        z_new = A @ x_new
+        slack = REPAIR_SLACK * fraction
+        violated_lower, violated_upper = l - z_new > slack * kkt["primal_tol"], z_new - u > slack * kkt["primal_tol"]
+        release = dropped > slack * kkt["dual_tol"]
+        if not (violated_lower.any() or violated_upper.any() or release.any()):
+            break
+        lower = (lower & ~release) | violated_lower
+        upper = ((upper & ~release) | violated_upper) & ~lower
+    return best if best is not None else (None, None, kkt)
 
 
 def _csc32(matrix) -> sp.csc_matrix:
