@@ -407,6 +407,52 @@ def test_osqp_repair_polish_is_used_when_polish_fails(monkeypatch):
     np.testing.assert_allclose(x, truth, atol=1e-8)  # the next solve starts from the repaired point
 
 
+def test_osqp_failed_repair_without_tightening_is_not_optimal(monkeypatch):
+    import sccopt.backends.osqp_backend as module
+
+    c = np.array([1.5, 0.7, 0.2, -0.3, -1.1])
+    truth = _capped_simplex(c, 1.7)
+    problem = sparse_problem(sp.identity(c.size), -c, np.ones((1, c.size)), [1.7], [1.7], np.zeros(c.size),
+                             np.ones(c.size))
+    monkeypatch.setattr(module, "POLISH_SUCCESS", 99)  # as if every OSQP polish failed
+    monkeypatch.setattr(module, "REPAIR_PASSES", 0)  # and sccopt's repair finds no point
+    backend = get_backend("osqp", eps_abs=1e-3, eps_rel=1e-3, repair_polish=1e-3)
+    backend.setup(problem)
+    result = backend.solve()
+    assert result.status is SolveStatus.ITERATION_LIMIT and result.y is None
+    assert result.backend_status == f"solved; {module.UNPOLISHED_STATUS}" and not result.info["repaired"]
+    np.testing.assert_allclose(result.info["y_inaccurate"], truth, atol=1e-2)  # ADMM's iterate at 1e-3
+    # with the last resort on, the same solve is tightened until ADMM itself is accurate: optimal
+    backend = get_backend("osqp", eps_abs=1e-3, eps_rel=1e-3, repair_polish=1e-3, tighten_until_polished=1e-6)
+    backend.setup(problem)
+    result = backend.solve()
+    assert result.status is SolveStatus.OPTIMAL and result.info["retries"] == 3
+    np.testing.assert_allclose(result.y, truth, atol=1e-4)
+    # without repair_polish OSQP's own convention stands: a converged ADMM iterate is optimal
+    backend = get_backend("osqp", eps_abs=1e-3, eps_rel=1e-3)
+    backend.setup(problem)
+    assert backend.solve().status is SolveStatus.OPTIMAL
+
+
+def test_osqp_polish_outside_the_tolerances_is_not_optimal(monkeypatch):
+    import sccopt.backends.osqp_backend as module
+
+    c = np.array([1.5, 0.7, 0.2, -0.3, -1.1])
+    problem = sparse_problem(sp.identity(c.size), -c, np.ones((1, c.size)), [1.7], [1.7], np.zeros(c.size),
+                             np.ones(c.size))
+    monkeypatch.setattr(module, "REPAIR_PASSES", 0)  # the repair finds no point: OSQP's polish is judged alone
+    for share, status in ((0.5, SolveStatus.OPTIMAL), (2.0, SolveStatus.ITERATION_LIMIT)):
+        # every point judged to have residuals `share` times the tolerances (above the 1e-3 bar either way)
+        monkeypatch.setattr(module, "kkt_residuals", lambda *args, s=share: {"primal": s * 1e-3, "dual": s * 1e-3,
+                                                                             "primal_tol": 1e-3, "dual_tol": 1e-3,
+                                                                             "gap": 0.0})
+        backend = get_backend("osqp", eps_abs=1e-3, eps_rel=1e-3, repair_polish=1e-3, tighten_until_polished=1e-6)
+        backend.setup(problem)
+        result = backend.solve()
+        assert result.info["polish_status"] == 1 and result.status is status, share
+        assert result.info["retries"] == 0 and result.info["kkt"]["primal"] == pytest.approx(share * 1e-3)
+
+
 def test_osqp_repair_polish_option_is_checked():
     for bad in ("yes", True, 0.0, 2.0):
         with pytest.raises(SccoptInputError, match=f"repair_polish = {bad!r} is not allowed"):
@@ -423,6 +469,24 @@ def test_kkt_residuals_count_a_wrong_sign_dual_as_dual_infeasibility():
     assert right["primal"] == 0.0 and right["dual"] == 0.0
     wrong = kkt_residuals(P, A, np.array([-0.5]), np.zeros(1), np.ones(1), np.zeros(1), np.array([0.5]), 1e-6, 1e-6)
     assert wrong["dual"] == pytest.approx(0.5)  # y = +0.5 at the lower bound is not a valid dual
+
+
+def test_kkt_residuals_measure_complementarity_by_the_duality_gap():
+    from sccopt.backends.osqp_backend import GAP_TOLERANCE, _within, kkt_residuals
+
+    # min ½x², x ≥ 1 (one row, l = 1, u = inf): optimum x = 1, y = −1 (OSQP's sign: negative at a lower bound).
+    # x = 1 + δ, y = −(1 + δ) is stationary (x + y = 0), feasible, and δ is inside the primal tolerance, so the
+    # residuals are zero; its duality gap is x² + l·y = (1 + δ)² − (1 + δ) = δ(1 + δ), relative to ½(1 + δ)²,
+    # and the objective is δ + δ²/2 above the optimum: the gap is what tells
+    P, A = sp.identity(1, format="csc"), sp.identity(1, format="csr")
+    q, lo, hi = np.zeros(1), np.ones(1), np.full(1, np.inf)
+    delta = 1e-4
+    near = kkt_residuals(P, A, q, lo, hi, np.array([1 + delta]), np.array([-(1 + delta)]), 1e-3, 1e-3)
+    assert near["primal"] == 0.0 and near["dual"] == 0.0
+    assert near["gap"] == pytest.approx(delta * (1 + delta) / max(1.0, 0.5 * (1 + delta) ** 2), rel=1e-9)
+    assert not _within(near, 1.0) and near["gap"] > GAP_TOLERANCE
+    exact = kkt_residuals(P, A, q, lo, hi, np.array([1.0]), np.array([-1.0]), 1e-3, 1e-3)
+    assert exact["gap"] == 0.0 and _within(exact, 1e-3)
 
 
 def test_osqp_tightened_solve_restores_tolerances_and_rho(monkeypatch):

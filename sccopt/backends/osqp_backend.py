@@ -38,6 +38,12 @@ REPAIR_DELTA, REPAIR_REFINE, REPAIR_PASSES = 1e-6, 10, 5
 #: ``repair_polish``: a row violated by more than this share of the accepted residual joins the active set
 #: (a wrong-sign dual above it leaves).
 REPAIR_SLACK = 1e-3
+#: ``repair_polish``: an accepted point's duality gap, relative to max(1, |objective|) (complementarity: the
+#: residual test alone let polished points 2e-4 off the optimum through on joint MPC windows)
+GAP_TOLERANCE = 1e-6
+#: Appended to OSQP's status when ``repair_polish`` is on, OSQP's polish and the repair both failed and
+#: ``tighten_until_polished`` is off: reported ITERATION_LIMIT, the unpolished iterate in ``info["y_inaccurate"]``.
+UNPOLISHED_STATUS = "polish and repair failed"
 
 
 class OsqpBackend(Backend):
@@ -69,7 +75,12 @@ class OsqpBackend(Backend):
       objective), sccopt polishes again (:func:`repair_polish`: the active-set guess corrected by
       primal–dual active-set steps) and accepts that point only below the fraction; the solver is
       then warm-started from it. Tried before ``tighten_until_polished``. ``info["repaired"]`` says
-      whether it was used, ``info["kkt"]`` the residuals checked;
+      whether it was used, ``info["kkt"]`` the residuals checked (OSQP's polished point if it had one).
+      When the repair fails, OSQP's "successful" polish is kept only if its residuals are within the
+      tolerances themselves; otherwise — and after a failed polish with ``tighten_until_polished`` off —
+      the solve is reported ITERATION_LIMIT (status text ending ``UNPOLISHED_STATUS``, the ADMM iterate
+      in ``info["y_inaccurate"]``), never an unchecked "optimal": on binding joint windows the unpolished
+      iterate was up to 1.6e-3 off Clarabel's objective at eps 1e-4;
     - after a tightened solve (``tighten_until_polished``) the configured ``rho`` is restored:
       OSQP keeps the rho it adapted to during a solve, and the one reached after thousands of
       tight iterations slowed the following re-solves about twofold.
@@ -125,6 +136,7 @@ class OsqpBackend(Backend):
         self._last = None
         self._kkt = None  # (full P, stacked A as csr) for repair_polish, built at its first use
         self._checked = None  # the last KKT residuals checked by repair_polish
+        self._unpolished = False  # the last solve: both polishes failed, no tightening
 
     def update(self, *, q=None, l=None, u=None, lb=None, ub=None, offset=None) -> None:  # noqa: E741
         """Pass the changed vectors to ``OSQP.update`` (the factorisation is kept)."""
@@ -170,6 +182,12 @@ class OsqpBackend(Backend):
                                 "repaired": repaired is not None}
         if self._checked is not None:
             info["kkt"] = self._checked
+        if self._unpolished and status_value == codes.OSQP_SOLVED:
+            # repair_polish on, OSQP's polish and sccopt's repair failed, no tightening: the unpolished ADMM
+            # iterate is not the accuracy repair_polish promises, so not optimal (a caller may retry elsewhere)
+            info["y_inaccurate"] = np.array(result.x)
+            return BackendResult(SolveStatus.ITERATION_LIMIT, f"{text}; {UNPOLISHED_STATUS}", None, float("nan"),
+                                 iterations, elapsed, info=info)
         if repaired or status_value == codes.OSQP_SOLVED or (status_value == codes.OSQP_SOLVED_INACCURATE
                                                              and self.accept_inaccurate):
             info["inaccurate"] = status_value != codes.OSQP_SOLVED and not repaired
@@ -213,7 +231,7 @@ class OsqpBackend(Backend):
         settings = self._solver.settings
         eps_abs, eps_rel = given = float(settings.eps_abs), float(settings.eps_rel)
         eps, retries = eps_rel, 0
-        self._checked = None
+        self._checked, self._unpolished = None, False
         if not settings.polishing or not _solved(result):
             return result, iterations, eps, retries, None
         if self.repair is not None:
@@ -224,12 +242,16 @@ class OsqpBackend(Backend):
                 if _within(self._checked, self.repair):
                     return result, iterations, eps, retries, None
             x, y, kkt = repair_polish(P, A, self.problem.q, lo, hi, x, y, eps_abs, eps_rel, fraction=self.repair)
-            self._checked = kkt or self._checked
             if x is not None:
+                self._checked = kkt
                 self._solver.warm_start(x=x, y=y)
                 return result, iterations, eps, retries, (x, y)
-            if result.info.status_polish == POLISH_SUCCESS:  # OSQP's inexact polish is still the better answer
-                return result, iterations, eps, retries, None
+            if result.info.status_polish == POLISH_SUCCESS and _within(self._checked, 1.0):
+                return result, iterations, eps, retries, None  # OSQP's inexact polish, within the tolerances
+            # nothing left to make the point accurate (OSQP's "successful" polish outside the tolerances is not
+            # tightened: the tightening waits for a polish that fails)
+            self._unpolished = self.tighten_floor is None or result.info.status_polish == POLISH_SUCCESS
+            self._checked = self._checked or kkt
         if self.tighten_floor is None or not _polish_failed(result):
             return result, iterations, eps, retries, None
         try:
@@ -264,8 +286,10 @@ def _solved(result) -> bool:
 
 
 def _within(kkt: dict, fraction: float) -> bool:
-    """True if the residuals of :func:`kkt_residuals` are below ``fraction`` of their tolerances."""
-    return kkt["primal"] <= fraction * kkt["primal_tol"] and kkt["dual"] <= fraction * kkt["dual_tol"]
+    """True if the residuals of :func:`kkt_residuals` are below ``fraction`` of their tolerances and the
+    relative duality gap is below :data:`GAP_TOLERANCE`."""
+    return (kkt["primal"] <= fraction * kkt["primal_tol"] and kkt["dual"] <= fraction * kkt["dual_tol"]
+            and kkt["gap"] <= GAP_TOLERANCE)
 
 
 def kkt_residuals(P, A, q, l, u, x, y, eps_abs: float, eps_rel: float) -> dict:  # noqa: E741
@@ -276,13 +300,21 @@ def kkt_residuals(P, A, q, l, u, x, y, eps_abs: float, eps_rel: float) -> dict: 
     upper bound, any sign on an equality row) — so a dual of the wrong sign counts as dual
     infeasibility. Tolerances as OSQP's termination test: ``eps_abs + eps_rel·max(‖Ax‖∞)`` and
     ``eps_abs + eps_rel·max(‖Px‖∞, ‖Aᵀỹ‖∞, ‖q‖∞)``. ``P`` is the full symmetric matrix.
+
+    ``gap``: the relative duality gap ``|xᵀPx + qᵀx + Σ (u_i ỹ_i⁺ + l_i ỹ_i⁻)| / max(1, |½xᵀPx + qᵀx|)``
+    (primal minus dual objective; zero at an exact KKT point: it measures complementarity, which
+    the residuals do not — a dual kept on a row up to the primal tolerance away from its bound).
     """
     z = A @ x
     primal_tol = eps_abs + eps_rel * float(np.max(np.abs(z), initial=0.0))
     at_lower, at_upper = z - l <= primal_tol, u - z <= primal_tol
     y = np.where((l == u) | ((y < 0) & at_lower) | ((y > 0) & at_upper), y, 0.0)
     Px, Aty = P @ x, A.T @ y
-    return {"primal": float(np.max(np.maximum(l - z, 0.0) + np.maximum(z - u, 0.0), initial=0.0)),
+    support = np.where(y > 0, u, 0.0) @ np.maximum(y, 0.0) + np.where(y < 0, l, 0.0) @ np.minimum(y, 0.0)
+    quadratic, linear = float(x @ Px), float(q @ x)
+    gap = abs(quadratic + linear + float(support)) / max(1.0, abs(0.5 * quadratic + linear))
+    return {"gap": gap,
+            "primal": float(np.max(np.maximum(l - z, 0.0) + np.maximum(z - u, 0.0), initial=0.0)),
             "dual": float(np.max(np.abs(Px + q + Aty), initial=0.0)), "primal_tol": primal_tol,
             "dual_tol": eps_abs + eps_rel * max(float(np.max(np.abs(v), initial=0.0)) for v in (Px, Aty, q))}
 
