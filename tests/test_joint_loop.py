@@ -153,7 +153,9 @@ def test_a_users_cost_replaces_the_generator_cost(setting):
     _, user, _ = _run(setting, 3, weights=JointWeights(generator_cost=0.0), extra_cost=expensive_first_generator)
     late = base.time > 600
     assert user.mechanical_power[late, 0].mean() < base.mechanical_power[late, 0].mean() - 0.3  # pu
-    assert user.mechanical_power[late, 0].min() >= 0.1 - 1e-6  # generator 1's pmin, 10 MW
+    # generator 1's pmin (10 MW), up to its governor's droop response to the residual frequency deviation
+    # (the plant's mechanical power is the reference plus droop; measured 1.3e-5 pu below with OSQP)
+    assert user.mechanical_power[late, 0].min() >= 0.1 - 1e-4
     assert _deviation_hz(user)[late].max() < 0.05
 
 

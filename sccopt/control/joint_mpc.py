@@ -7,9 +7,13 @@ generators' power references for its fast steps. An optional planner (a building
 occupancy-based LP-MPC with a 12-h horizon: the upper level) is re-solved first; the joint QP then
 takes the planner's comfort bounds and tracks its cooling plan. The QP is built once per run.
 
-A window whose QP does not end optimal is re-solved once by ``retry_backend`` (default
-``clarabel_faer``: Clarabel with another direct solver, measured to succeed where the default
-ends ``AlmostSolved``), recorded (``first_status``, ``retried = 1``); if that fails too, the
+The default backend is OSQP (profile ``osqp_joint_mpc``: warm-started from the previous window
+moved one step on, capped at 500 ADMM iterations, its polish checked on KKT residuals and duality
+gap and repaired, never tightened), so that a window it cannot answer accurately — in
+measurements the windows where the comfort band binds — ends not optimal quickly. A window whose
+QP does not end optimal is re-solved once by ``retry_backend`` (default ``clarabel_faer``:
+Clarabel with the faer direct solver, an interior-point method that does not mind binding
+bands), recorded (``first_status``, ``retried = 1``); if that fails too, the
 window is recorded (``status``, ``fallback = 1``) and the configured fallback applies: the
 planner's first cooling step (or the previous cooling without a planner) and the previous power
 references held — never a silently substituted solution.
@@ -31,8 +35,10 @@ from sccopt.grid.swing import GridModel
 from sccopt.ocp.grid import MultiRateGrid
 from sccopt.sim.forecast import Forecaster
 
-#: Default backend of the joint QP (see docs/joint.md for the measured comparison).
-DEFAULT_JOINT_BACKEND = "clarabel"
+#: Default backend of the joint MPC's window QP, with ``retry_backend`` behind it (docs/joint.md).
+DEFAULT_JOINT_BACKEND = "osqp_joint_mpc"
+#: Default backend of the ADMM subproblems (coordination "admm": proximal QPs set up per solve, no warm start).
+DEFAULT_ADMM_BACKEND = "clarabel"
 COORDINATIONS = ("central", "admm")
 
 
@@ -59,7 +65,8 @@ class JointMPC:
     frequency_band_hz : soft band of every bus frequency, Hz
     ramp_limit_mw_per_min : generator ramp limit, MW/min (None: none)
     bdf_order : Gear/BDF order of the grid discretisation
-    backend, backend_options : QP backend (name or solver profile) and its options
+    backend, backend_options : QP backend (name or solver profile) and its options (None: :data:`DEFAULT_JOINT_BACKEND`
+        for the central QP, :data:`DEFAULT_ADMM_BACKEND` for the ADMM subproblems)
     retry_backend : backend or profile that re-solves a window whose QP did not end optimal (None: no retry)
     shift_warm_start : central only: start each window's QP from the previous window's primal and dual
         solution moved one building step on (:meth:`~sccopt.ocp.transcription.Transcription.shift_primal_dual`);
@@ -86,7 +93,7 @@ class JointMPC:
     frequency_band_hz: float = 0.05
     ramp_limit_mw_per_min: float | None = None
     bdf_order: int = 2
-    backend: str = DEFAULT_JOINT_BACKEND
+    backend: str | None = None
     backend_options: dict = field(default_factory=dict)
     retry_backend: str | None = "clarabel_faer"
     shift_warm_start: bool = True
@@ -110,6 +117,8 @@ class JointMPC:
         if self.coordination not in COORDINATIONS:
             raise SccoptInputError(f"controller {self.name!r}: coordination = {self.coordination!r} is not known; "
                                    f"allowed: {', '.join(COORDINATIONS)}")
+        if self.backend is None:
+            self.backend = DEFAULT_ADMM_BACKEND if self.coordination == "admm" else DEFAULT_JOINT_BACKEND
         if self.coordination == "admm" and self.extra_cost is not None:
             raise SccoptInputError(f"controller {self.name!r}: extra_cost is allowed with coordination 'central' only")
         if self.planner is not None and abs(self.planner.step - self.step) > 1e-9:

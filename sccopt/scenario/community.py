@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sccopt.control.joint_mpc import DEFAULT_JOINT_BACKEND, JointMPC
+from sccopt.control.joint_mpc import JointMPC
 from sccopt.control.joint_problem import JointWeights
 from sccopt.grid.simulate import LoadStep
 from sccopt.grid.swing import GridModel
@@ -67,7 +67,7 @@ def make_joint_controller(config: dict, spec: ProblemSpec, scheduler: str | None
         frequency_band_hz=given("frequency_band_hz", 0.05),
         ramp_limit_mw_per_min=config["ramp_limit_mw_per_min"],
         bdf_order=spec.grid["order"],
-        backend=given("backend", DEFAULT_JOINT_BACKEND),
+        backend=config["backend"],
         backend_options=dict(given("backend_options", {})),
         planner=planner,
         retry_backend=None if config["retry_backend"] == "none" else given("retry_backend", "clarabel_faer"),

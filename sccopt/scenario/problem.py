@@ -150,7 +150,9 @@ SECTIONS: dict[str, dict[str, Key]] = {
         "gamma": Key("float", default=None, low=0,
                      doc="quadratic MPC comfort weight γ of Eq. 9, kWh per K² per step and building (default 0.3)"),
         "backend": Key("str", default=None,
-                       doc="MPC solver backend or solver profile (default highs for lp_mpc, osqp for quadratic_mpc)"),
+                       doc="MPC solver backend or solver profile (default highs for lp_mpc, osqp for quadratic_mpc, "
+                           "osqp_joint_mpc for joint_mpc with retry_backend behind it, clarabel for joint_mpc's ADMM "
+                           "subproblems)"),
         "backend_options": Key("table", default=None, doc="options passed to the backend"),
         "workers": Key("int", default=None, low=1, high=256,
                        doc="MPC: processes the buildings are split over (their MPCs are independent; default 1)"),
