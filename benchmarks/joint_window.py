@@ -1,8 +1,9 @@
 """Benchmark: the joint building–grid QP of one window (Eq. 10) for communities on case9.
 
 For each community size: build time (declare + transcribe; the QP built with
-``implied_bounds=False``, the exact reformulation the ``osqp_joint`` profile is meant for), then OSQP
-through sccopt (the profile ``osqp_joint`` unless ``--osqp`` names another): the first (cold) solve
+``implied_bounds=False``, the exact reformulation the OSQP profiles are meant for), then OSQP
+through sccopt (the joint MPC's default profile ``osqp_joint_mpc`` unless ``--osqp`` names another,
+e.g. ``osqp_joint``, the stand-alone one that tightens instead of giving up): the first (cold) solve
 and warm re-solves, against a bare persistent ``osqp.OSQP``
 object on the same exported scaled matrices with the same settings (set up once; per re-solve
 ``update(q, l, u)`` and ``solve``), measured in the same run. Clarabel through sccopt is solved on
@@ -33,6 +34,7 @@ import scipy.sparse as sp
 from sccopt.backends.osqp_backend import OsqpBackend, _csc32
 from sccopt.backends.profiles import load_profile
 from sccopt.buildings.population import generate_population
+from sccopt.control.joint_mpc import DEFAULT_JOINT_BACKEND
 from sccopt.control.joint_problem import DEFAULT_BACKEND, joint_problem
 from sccopt.grid import case9, swing_model
 from sccopt.ocp.grid import MultiRateGrid
@@ -231,7 +233,7 @@ def main(argv=None) -> None:
     parser.add_argument("--buildings", type=int, nargs="+", default=[300, 1000, 2500])
     parser.add_argument("--slow-steps", type=int, default=12, help="5-min steps in the window (default 1 h)")
     parser.add_argument("--resolves", type=int, default=5, help="warm re-solves per size and kind (median reported)")
-    parser.add_argument("--osqp", default="osqp_joint", help="OSQP profile or backend name")
+    parser.add_argument("--osqp", default=DEFAULT_JOINT_BACKEND, help="OSQP profile or backend name")
     parser.add_argument("--resolve", nargs="+", choices=RESOLVE_KINDS, default=["mpc-step", "next-window"],
                         help="what changes between re-solves (module docstring)")
     parser.add_argument("--shift", nargs="+", choices=("off", "on"), default=["off", "on"],
@@ -263,7 +265,8 @@ def main(argv=None) -> None:
                       f"{'met' if met else 'NOT met'} (slowest re-solve {r['max'][mode]:.3f} s)")
         else:
             print(f"[{kind}] target (300 buildings, 1-h window): not measured in this run")
-    print(f"default backend of the joint QP: {DEFAULT_BACKEND}")
+    print(f"default backends: the joint MPC's window QP {DEFAULT_JOINT_BACKEND} (a window it does not answer "
+          f"optimally is re-solved by its retry backend); JointProblem.solver() {DEFAULT_BACKEND}")
 
 
 if __name__ == "__main__":
