@@ -350,6 +350,13 @@ def _capped_simplex(c: np.ndarray, total: float) -> np.ndarray:
     return np.clip(c - 0.5 * (low + high), 0.0, 1.0)
 
 
+def _capped_simplex_problem():
+    """``(c, SparseProblem)``: min ½‖x − c‖² s.t. Σx = 1.7, 0 ≤ x ≤ 1 (closed form: :func:`_capped_simplex`)."""
+    c = np.array([1.5, 0.7, 0.2, -0.3, -1.1])
+    return c, sparse_problem(sp.identity(c.size), -c, np.ones((1, c.size)), [1.7], [1.7], np.zeros(c.size),
+                             np.ones(c.size))
+
+
 def _simplex_qp(c: np.ndarray, total: float):
     n = c.size
     P = sp.identity(n, format="csc")
@@ -393,10 +400,8 @@ def test_repair_polish_drops_a_wrong_bound_or_refuses_it(monkeypatch):
 def test_osqp_repair_polish_is_used_when_polish_fails(monkeypatch):
     import sccopt.backends.osqp_backend as module
 
-    c = np.array([1.5, 0.7, 0.2, -0.3, -1.1])
+    c, problem = _capped_simplex_problem()
     truth = _capped_simplex(c, 1.7)
-    problem = sparse_problem(sp.identity(c.size), -c, np.ones((1, c.size)), [1.7], [1.7], np.zeros(c.size),
-                             np.ones(c.size))
     monkeypatch.setattr(module, "POLISH_SUCCESS", 99)  # as if every OSQP polish failed
     backend = get_backend("osqp", eps_abs=1e-3, eps_rel=1e-3, repair_polish=1e-3)
     backend.setup(problem)
@@ -410,10 +415,8 @@ def test_osqp_repair_polish_is_used_when_polish_fails(monkeypatch):
 def test_osqp_failed_repair_without_tightening_is_not_optimal(monkeypatch):
     import sccopt.backends.osqp_backend as module
 
-    c = np.array([1.5, 0.7, 0.2, -0.3, -1.1])
+    c, problem = _capped_simplex_problem()
     truth = _capped_simplex(c, 1.7)
-    problem = sparse_problem(sp.identity(c.size), -c, np.ones((1, c.size)), [1.7], [1.7], np.zeros(c.size),
-                             np.ones(c.size))
     monkeypatch.setattr(module, "POLISH_SUCCESS", 99)  # as if every OSQP polish failed
     monkeypatch.setattr(module, "REPAIR_PASSES", 0)  # and sccopt's repair finds no point
     backend = get_backend("osqp", eps_abs=1e-3, eps_rel=1e-3, repair_polish=1e-3)
@@ -437,9 +440,7 @@ def test_osqp_failed_repair_without_tightening_is_not_optimal(monkeypatch):
 def test_osqp_polish_outside_the_tolerances_is_not_optimal(monkeypatch):
     import sccopt.backends.osqp_backend as module
 
-    c = np.array([1.5, 0.7, 0.2, -0.3, -1.1])
-    problem = sparse_problem(sp.identity(c.size), -c, np.ones((1, c.size)), [1.7], [1.7], np.zeros(c.size),
-                             np.ones(c.size))
+    c, problem = _capped_simplex_problem()
     monkeypatch.setattr(module, "REPAIR_PASSES", 0)  # the repair finds no point: OSQP's polish is judged alone
     for share, status in ((0.5, SolveStatus.OPTIMAL), (2.0, SolveStatus.ITERATION_LIMIT)):
         # every point judged to have residuals `share` times the tolerances (above the 1e-3 bar either way)
@@ -492,9 +493,7 @@ def test_kkt_residuals_measure_complementarity_by_the_duality_gap():
 def test_osqp_tightened_solve_restores_tolerances_and_rho(monkeypatch):
     import sccopt.backends.osqp_backend as module
 
-    c = np.array([1.5, 0.7, 0.2, -0.3, -1.1])
-    problem = sparse_problem(sp.identity(c.size), -c, np.ones((1, c.size)), [1.7], [1.7], np.zeros(c.size),
-                             np.ones(c.size))
+    c, problem = _capped_simplex_problem()
     monkeypatch.setattr(module, "_polish_failed", lambda result: True)  # every polish fails: tighten to the floor
     backend = get_backend("osqp", eps_abs=1e-3, eps_rel=1e-3, rho=0.02, tighten_until_polished=1e-6)
     backend.setup(problem)
