@@ -169,12 +169,15 @@ def test_the_coordinator_sends_and_receives_only_public_data(problem, client):
             self.inner, self.sent, self.received = inner, [], []
 
         def submit(self, function, *args, **kwargs):
-            self.sent.append((function.__name__, args))
+            if function.__name__ == "_each":  # one task per worker: the blocks' calls it carries
+                self.sent += [(args[0].__name__, call) for call in args[1]]
+            else:
+                self.sent.append((function.__name__, args))
             return self.inner.submit(function, *args, **kwargs)
 
         def gather(self, futures):
             out = self.inner.gather(futures)
-            self.received.append(list(out))
+            self.received.append([x for item in out for x in (item if isinstance(item, list) else [item])])
             return out
 
         def __getattr__(self, name):

@@ -97,13 +97,12 @@ class DaskAgentPool(DaskPool):
         return self._publics()
 
     def solve_round(self, prices: np.ndarray, rho: float) -> list[BlockSolve]:
-        """One round: a task per block on its agent's state, returning only its summary."""
+        """One round: one task per worker for its blocks' agents, returning only their summaries."""
         self._round_in_window += 1
-        tag, where = f"{self._tag}-{self._window}-{self._round_in_window}", self._assign()
-        futures = [self._submit(agent_round, self._source_futures[b], self._settings_future, self._state_futures[b],
-                                np.array(prices[b]), float(rho), where=where.get(b), key=f"sccopt-round-{tag}-{b}")
-                   for b in range(len(self._specs))]
-        return self.client.gather(futures)
+        arguments = [(self._source_futures[b], self._settings_future, self._state_futures[b], np.array(prices[b]),
+                      float(rho)) for b in range(len(self._specs))]
+        return self._per_worker(agent_round, arguments,
+                                f"sccopt-round-{self._tag}-{self._window}-{self._round_in_window}")
 
     def advance(self, prices: np.ndarray, rho: float, next_time: float | None) -> list[AgentPublic]:
         """Every block applies its decision and moves to the next window (its new state stays on its worker)."""

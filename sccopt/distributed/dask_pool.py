@@ -9,8 +9,10 @@ bits. On Dask:
 - the block's local solver is built once per worker and kept in that worker's cache keyed by the
   block id and the spec's content hash, reused across ADMM rounds and MPC windows; a worker
   that does not have it (new, restarted, or given the block after a loss) builds it transparently;
-- every round sends the block its price (S,) and the penalty ρ, and the coordinator gathers only
-  a summary (the block's power trajectory, its cost, status and timing); the building-level
+- every round sends the block its price (S,) and the penalty ρ — one task per worker carrying its
+  blocks' calls (a Dask task costs a few milliseconds of scheduling, about as much as one
+  100-building block solve) — and the coordinator gathers only a summary (the block's power
+  trajectory, its cost, status and timing); the building-level
   decision is collected once at the end (:meth:`DaskPool.decisions`: the last round solved again
   by the cached solver, the same bits);
 - a task whose worker dies is rescheduled by the Dask scheduler, one that raises is retried
@@ -104,6 +106,11 @@ def _import_solvers() -> str:
 
 def _hold(value):
     return value
+
+
+def _each(function, arguments: list[tuple]) -> list:
+    """``function`` on each argument tuple, in order (one task per worker for its blocks' round)."""
+    return [function(*args) for args in arguments]
 
 
 class SerialPool:
@@ -202,6 +209,21 @@ class DaskPool:
         return self.client.submit(function, *args, key=key, workers=None if where is None else [where],
                                   allow_other_workers=True, retries=self.retries, pure=False)
 
+    def _per_worker(self, function, arguments: list[tuple], key: str) -> list:
+        """``function(*arguments[b])`` for every block ``b`` as ONE task per worker (its blocks in order;
+        a Dask task costs milliseconds of scheduling, a 100-building block solve about as much), the
+        results gathered in block order. Futures inside the arguments are resolved on the worker."""
+        where, groups = self._assign(), {}
+        for b in range(len(arguments)):
+            groups.setdefault(where.get(b), []).append(b)  # None: no live worker known, the scheduler decides
+        futures = [self._submit(_each, function, [arguments[b] for b in blocks], where=w, key=f"{key}-{k}")
+                   for k, (w, blocks) in enumerate(groups.items())]
+        out: list = [None] * len(arguments)
+        for blocks, results in zip(groups.values(), self.client.gather(futures), strict=True):
+            for b, result in zip(blocks, results, strict=True):
+                out[b] = result
+        return out
+
     def set_blocks(self, specs: Sequence[BlockSpec]) -> None:
         """Send every block's spec once (held on a worker, recomputable from the graph)."""
         self._specs = list(specs)
@@ -216,21 +238,21 @@ class DaskPool:
                                 for b, w in enumerate(windows)]
 
     def solve_round(self, prices: np.ndarray, rho: float) -> list[BlockSolve]:
-        """One round: a task per block, returning only its summary (the decision stays on the worker)."""
+        """One round: one task per worker for its blocks, returning only their summaries (the decisions
+        stay on the workers)."""
         self._round += 1
         self._last = (prices.copy(), rho)
-        return self.client.gather(self._round_futures(block_summary, "solve"))
+        return self._round_results(block_summary, "solve")
 
     def decisions(self) -> list[tuple[np.ndarray | None, ...]]:
         """The last round's building decisions, collected once (the last round solved again on the
         workers: their cached solvers make it cheap, and it is the same answer)."""
-        return self.client.gather(self._round_futures(block_decision, "decision"))
+        return self._round_results(block_decision, "decision")
 
-    def _round_futures(self, function, label: str) -> list:
+    def _round_results(self, function, label: str) -> list:
         prices, rho = self._last
-        tag, where = f"{self._tag}-{self._round}", self._assign()
-        return [self._submit(function, self._spec_futures[b], self._window_futures[b], prices[b], rho,
-                             where=where.get(b), key=f"sccopt-{label}-{tag}-{b}") for b in range(len(self._specs))]
+        arguments = [(self._spec_futures[b], self._window_futures[b], prices[b], rho) for b in range(len(self._specs))]
+        return self._per_worker(function, arguments, f"sccopt-{label}-{self._tag}-{self._round}")
 
     def cached_blocks(self) -> dict[str, list[str]]:
         """Each worker's cached block solvers (diagnostics)."""
