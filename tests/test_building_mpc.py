@@ -137,17 +137,23 @@ def test_schedule_with_inverted_band_is_rejected():
         parse_problem(text)
 
 
+def _three_hour_lp(scenario, setup):
+    """A 3-h LP-MPC reset on the scenario; ``(controller, initial state (n, 2) °C, its first step's values)``."""
+    from sccopt.control.base import ControlContext
+
+    controller = BuildingMPC("lp", horizon=3 * 3600.0)
+    controller.reset(ControlContext(scenario.cluster, scenario.plant_step, setup.forecaster(scenario.plant_step)))
+    state = setup.initial_state
+    return controller, state, controller.parameter_values(Measurement(0.0, state[:, 1].copy(), state[:, 0].copy()))
+
+
 @pytest.mark.parametrize("eliminate", [False, True], ids=["cooling_variables", "cooling_eliminated"])
 def test_soft_bound_problem_starts_from_the_hard_problems_basis(scenario_setup, eliminate):
-    from sccopt.control.base import ControlContext
     from sccopt.control.building_problem import building_mpc_problem, soft_start_basis
     from sccopt.ocp.grid import TimeGrid
 
     scenario, setup = scenario_setup
-    controller = BuildingMPC("lp", horizon=3 * 3600.0)
-    controller.reset(ControlContext(scenario.cluster, scenario.plant_step, setup.forecaster(scenario.plant_step)))
-    state = setup.initial_state
-    good = controller.parameter_values(Measurement(0.0, state[:, 1].copy(), state[:, 0].copy()))
+    controller, state, good = _three_hour_lp(scenario, setup)
     grid = TimeGrid(300.0, 36)
     hard = building_mpc_problem(scenario.cluster, grid, eliminate_cooling=eliminate).ocp.solver("highs")
     assert hard.solve(good).ok
@@ -171,15 +177,11 @@ def test_soft_bound_problem_starts_from_the_hard_problems_basis(scenario_setup, 
 
 
 def test_lp_with_cooling_eliminated_is_the_same_lp(scenario_setup):
-    from sccopt.control.base import ControlContext
     from sccopt.control.building_problem import building_mpc_problem
     from sccopt.ocp.grid import TimeGrid
 
     scenario, setup = scenario_setup
-    controller = BuildingMPC("lp", horizon=3 * 3600.0)
-    controller.reset(ControlContext(scenario.cluster, scenario.plant_step, setup.forecaster(scenario.plant_step)))
-    state = setup.initial_state
-    values = controller.parameter_values(Measurement(0.0, state[:, 1].copy(), state[:, 0].copy()))
+    _, _, values = _three_hour_lp(scenario, setup)
     grid = TimeGrid(300.0, 36)
     plain = building_mpc_problem(scenario.cluster, grid)
     eliminated = building_mpc_problem(scenario.cluster, grid, eliminate_cooling=True)
