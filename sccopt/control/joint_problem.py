@@ -13,8 +13,10 @@ long-horizon LP-MPC, and penalties of the soft comfort bounds and the soft frequ
 
 ``JointProblem.solver()`` solves it with :data:`DEFAULT_BACKEND` (Clarabel: OSQP re-solves windows
 near their previous solution fast but takes thousands of iterations when the comfort band binds,
-see docs/joint.md); ``"osqp_joint"`` (the OSQP profile for it: rho 0.01, loose ADMM tolerances,
-then polishing), ``"highs"``, ``"ipopt"`` or any backend or profile by choice.
+see docs/joint.md; the joint MPC therefore runs OSQP with Clarabel behind it, ``osqp_joint_mpc``);
+``"osqp_joint"`` (the stand-alone OSQP profile for it: rho 0.01, loose ADMM tolerances, polishing
+checked and repaired, tightened as the last resort), ``"highs"``, ``"ipopt"`` or any backend or
+profile by choice.
 """
 
 from __future__ import annotations
