@@ -173,7 +173,9 @@ SECTIONS: dict[str, dict[str, Key]] = {
                                      doc="joint_mpc: generator ramp limit, MW/min (default none)"),
         "retry_backend": Key("str", default=None,
                              doc="joint_mpc: backend or profile that re-solves a window whose QP did not end optimal "
-                                 "(default clarabel_faer; 'none' for no retry)"),
+                                 "(default clarabel_faer; 'none' for no retry: with the default OSQP backend the "
+                                 "windows it cannot answer, where the comfort band binds, then end in the recorded "
+                                 "fallback)"),
         "coordination": Key("str", default=None, choices=("central", "admm"),
                             doc="joint_mpc: one central QP, or ADMM over blocks of buildings on Dask "
                                 "(docs/distributed.md); default central"),
