@@ -11,8 +11,7 @@ from sccopt.buildings import BuildingCluster
 from sccopt.buildings.population import Population
 from sccopt.distributed.agent import AgentPublic, AgentSettings, BlockTrajectories
 from sccopt.distributed.agent_pool import SerialAgentPool, open_agent_pool
-from sccopt.distributed.blocks import partition_by_bus
-from sccopt.distributed.sources import ProblemBlockSource, problem_block_sources
+from sccopt.distributed.sources import ProblemBlockSource
 from sccopt.distributed.subproblems import BlockSolve
 from sccopt.disturbances.spec import Disturbances
 from sccopt.errors import SccoptInputError
@@ -83,13 +82,9 @@ def problem():
 def _private(problem, scheduler=None, pool=None, callback=None):
     spec, scenario, config = problem
     controller = community.make_joint_controller(config, spec, scheduler)
-    partition = partition_by_bus(community.building_buses(spec), controller.block_size)
-    sources = problem_block_sources(spec, partition, controller.name, weather_file=scenario.weather.source)
-    grid_plant = community.grid_plant_of(spec, community_grid_model(spec.network, []))
     events = {"load_steps": community.load_steps_of(spec), "deratings": community.deratings_of(spec)}
-    run, grid = simulate_distributed_joint(sources, grid_plant, controller, scenario.n_steps, scenario.plant_step,
-                                           pool=pool, callback=callback, **events)
-    return run, grid, controller, sources
+    run, grid = community.run_private_admm(scenario, controller, pool=pool, callback=callback, **events)
+    return run, grid, controller, community.private_block_sources(scenario, controller)
 
 
 @pytest.fixture(scope="module")

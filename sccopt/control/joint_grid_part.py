@@ -24,6 +24,29 @@ from sccopt.ocp.grid import MultiRateGrid
 from sccopt.ocp.problem import OptimalControlProblem
 
 
+def grid_parameter_shapes(grid_model: GridModel, n_fast: int) -> dict[str, tuple[int, int]]:
+    """The shapes of the grid part's parameters for a window of ``n_fast`` fast steps."""
+    net = grid_model.network
+    return {"grid_initial": (grid_model.model.n_x, 1), "fixed_load": (net.n_bus, n_fast + 1),
+            "misc_load": (net.n_bus, n_fast + 1), "previous_power": (net.n_gen, 1), "generator_limit": (net.n_gen, 1)}
+
+
+def grid_window_values(grid_state, fixed_load, misc_load, previous_power,
+                       generator_limit=None) -> dict[str, np.ndarray]:
+    """The grid part's parameter values of a window: ``grid_state`` (n_x,); ``fixed_load``, ``misc_load``
+    (n_bus, F) pu over the fast intervals, put on the F+1 points (implicit methods use a load at the end
+    of its interval: point j carries interval j−1); ``previous_power`` (n_gen,) pu; ``generator_limit``
+    (n_gen,) pu or None (left at its declared value, every pmax)."""
+    to_points = lambda a: np.hstack([a[:, :1], a])  # noqa: E731
+    values = {"grid_initial": np.asarray(grid_state, dtype=float),
+              "fixed_load": to_points(np.asarray(fixed_load, dtype=float)),
+              "misc_load": to_points(np.asarray(misc_load, dtype=float)),
+              "previous_power": np.asarray(previous_power, dtype=float)}
+    if generator_limit is not None:
+        values["generator_limit"] = np.asarray(generator_limit, dtype=float)
+    return values
+
+
 @dataclass
 class GridPart:
     """The symbols of the declared grid part.

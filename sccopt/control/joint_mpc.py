@@ -29,6 +29,7 @@ import numpy as np
 from sccopt.buildings import BuildingCluster
 from sccopt.control.base import ControlContext, Measurement
 from sccopt.control.forecast_values import building_window_values, planner_window_values
+from sccopt.control.joint_grid_part import grid_window_values
 from sccopt.control.joint_problem import JointWeights, joint_problem
 from sccopt.errors import SccoptInputError
 from sccopt.grid.swing import GridModel
@@ -193,11 +194,7 @@ class JointMPC:
         misc = self.forecaster.window(measurement.time, n_plant, self.plant_step).misc_electric_power  # (P, n)
         k = np.minimum((np.arange(F) * self.fast_step // self.plant_step).astype(int), n_plant - 1)
         misc_pu = self._misc_to_pu @ misc[k].T  # (n_bus, F)
-        to_points = lambda a: np.hstack([a[:, :1], a])  # noqa: E731 - point j carries interval j-1
-        return {**building, "grid_initial": np.asarray(grid_state, dtype=float),
-                "fixed_load": to_points(np.asarray(fixed_load, dtype=float)), "misc_load": to_points(misc_pu),
-                "previous_power": np.asarray(previous_power, dtype=float),
-                **({} if generator_limit is None else {"generator_limit": np.asarray(generator_limit, dtype=float)})}
+        return {**building, **grid_window_values(grid_state, fixed_load, misc_pu, previous_power, generator_limit)}
 
     def window_problem(self, measurement: Measurement, grid_state: np.ndarray, previous_power: np.ndarray,
                        fixed_load: np.ndarray, scaled: bool = False):

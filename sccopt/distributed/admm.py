@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sccopt.buildings import BuildingCluster
+from sccopt.control.joint_grid_part import grid_parameter_shapes
 from sccopt.control.joint_problem import JointWeights
 from sccopt.distributed.blocks import BlockPartition, partition_blocks, sub_cluster
 from sccopt.distributed.dask_pool import open_pool
@@ -279,12 +280,9 @@ class DistributedJointMPC:
     def _split(self, values: dict) -> tuple[list[dict], dict]:
         """Check the joint parameter dict; each block's rows and the grid's part."""
         n, S, F = self.cluster.n_buildings, self.grid.n_slow, self.grid.fast.n
-        net = self.grid_model.network
         shapes = {"initial_wall": (n, 1), "initial_zone": (n, 1), "ambient": (1, S + 1), "solar": (n, S + 1),
                   "internal": (n, S + 1), "lower": (n, S), "upper": (n, S), "setpoint": (n, S), "plan": (n, S),
-                  "grid_initial": (self.grid_model.model.n_x, 1), "fixed_load": (net.n_bus, F + 1),
-                  "misc_load": (net.n_bus, F + 1), "previous_power": (net.n_gen, 1),
-                  "generator_limit": (net.n_gen, 1)}
+                  **grid_parameter_shapes(self.grid_model, F)}
         unknown = sorted(set(values) - set(shapes))
         if unknown:
             raise SccoptInputError(f"parameter {unknown[0]!r} is not a parameter of the joint problem; known: "

@@ -32,7 +32,7 @@ from sccopt.control.base import ControlContext, Measurement
 from sccopt.control.forecast_values import building_window_values, planner_window_values
 from sccopt.control.joint_problem import JointWeights
 from sccopt.distributed.dask_pool import worker_cache
-from sccopt.distributed.subproblems import WATTS_PER_MW, BlockSolve, BlockSolver, BlockSpec
+from sccopt.distributed.subproblems import WATTS_PER_MW, BlockSolve, BlockSolver, BlockSpec, option_pairs
 from sccopt.errors import SccoptError, SccoptInputError
 from sccopt.sim.plant import BuildingPlant
 
@@ -60,8 +60,7 @@ class AgentSettings:
     backend_options: tuple = ()
 
     def __post_init__(self) -> None:
-        if isinstance(self.backend_options, dict):
-            object.__setattr__(self, "backend_options", tuple(sorted(self.backend_options.items())))
+        object.__setattr__(self, "backend_options", option_pairs(self.backend_options))
         per_slow = self.slow_step / self.plant_step
         if self.plant_step <= 0 or abs(per_slow - round(per_slow)) > 1e-9 or per_slow < 1:
             raise SccoptInputError(f"plant step {self.plant_step} s must divide the building step {self.slow_step} s")

@@ -41,6 +41,11 @@ GRID_PARAMETERS = ("grid_initial", "fixed_load", "misc_load", "previous_power", 
 WATTS_PER_MW = 1.0e6
 
 
+def option_pairs(options) -> tuple:
+    """Backend options as sorted ``(name, value)`` pairs (hashable, picklable, order-free), from a dict or pairs."""
+    return tuple(sorted(options.items())) if isinstance(options, dict) else tuple(options)
+
+
 @dataclass(frozen=True)
 class BlockSpec:
     """What a worker needs to build one block's solver (the block's own data; it stays there).
@@ -66,8 +71,7 @@ class BlockSpec:
     backend_options: tuple = ()
 
     def __post_init__(self) -> None:
-        if isinstance(self.backend_options, dict):
-            object.__setattr__(self, "backend_options", tuple(sorted(self.backend_options.items())))
+        object.__setattr__(self, "backend_options", option_pairs(self.backend_options))
         if not self.token:
             content = pickle.dumps((self.block_id, self.bus, self.slow_step, self.n_slow, self.weights, self.backend,
                                     self.backend_options,

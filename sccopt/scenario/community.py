@@ -79,22 +79,29 @@ def make_joint_controller(config: dict, spec: ProblemSpec, scheduler: str | None
     )
 
 
-def run_private_admm(scenario, controller: JointMPC, progress: bool | None = None, **events):
-    """A joint MPC coordinated by ADMM with the building data on the workers
-    (:func:`sccopt.sim.distributed_loop.simulate_distributed_joint`): each block's source is the public
-    problem file, its members and the controller's name; the coordinator builds no building parameters
-    for it (only the partition, from the groups' counts and buses)."""
+def private_block_sources(scenario, controller: JointMPC) -> list:
+    """The block sources of an ADMM joint MPC over the problem's community: each the public problem
+    file, the block's members and the controller's name; only the partition (from the groups' counts
+    and buses) is computed here, no building parameter."""
     from sccopt.distributed.blocks import partition_by_bus
     from sccopt.distributed.sources import problem_block_sources
+
+    partition = partition_by_bus(building_buses(scenario.spec), controller.block_size)
+    return problem_block_sources(scenario.spec, partition, controller.name, weather_file=scenario.weather.source)
+
+
+def run_private_admm(scenario, controller: JointMPC, progress: bool | None = None, *, pool=None, callback=None,
+                     **events):
+    """A joint MPC coordinated by ADMM with the building data on the workers
+    (:func:`sccopt.sim.distributed_loop.simulate_distributed_joint` over :func:`private_block_sources`;
+    ``pool`` and ``callback`` as there); ``events``: ``load_steps``, ``deratings``."""
     from sccopt.sim.distributed_loop import simulate_distributed_joint
     from sccopt.sim.grid_plant import community_grid_model
 
-    spec = scenario.spec
-    partition = partition_by_bus(building_buses(spec), controller.block_size)
-    sources = problem_block_sources(spec, partition, controller.name, weather_file=scenario.weather.source)
-    grid_plant = grid_plant_of(spec, community_grid_model(spec.network, []))  # loads arrive summed per bus
-    return simulate_distributed_joint(sources, grid_plant, controller, scenario.n_steps, scenario.plant_step,
-                                      progress=progress, **events)
+    grid_plant = grid_plant_of(scenario.spec, community_grid_model(scenario.spec.network, []))  # loads per bus
+    return simulate_distributed_joint(private_block_sources(scenario, controller), grid_plant, controller,
+                                      scenario.n_steps, scenario.plant_step, progress=progress, pool=pool,
+                                      callback=callback, **events)
 
 
 def joint_first_window_problem(scenario, setup, config: dict, scaled: bool = False):

@@ -25,6 +25,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import scipy.sparse as sp
 
+from sccopt.control.joint_grid_part import grid_parameter_shapes, grid_window_values
 from sccopt.control.joint_mpc import JointMPC
 from sccopt.distributed.admm import (
     AdmmConvergenceWarning,
@@ -144,14 +145,9 @@ def simulate_distributed_joint(sources: Sequence, grid_plant: GridPlant, control
 
 def _grid_values(grid_state, fixed_load, misc_pu, previous, limit, gm, F) -> dict:
     """The grid subproblem's window parameters (names of the joint QP's grid part), shape-checked."""
-    net = gm.network
-    to_points = lambda a: np.hstack([a[:, :1], a])  # noqa: E731 - point j carries interval j-1
-    values = {"grid_initial": np.asarray(grid_state, dtype=float), "fixed_load": to_points(fixed_load),
-              "misc_load": to_points(misc_pu), "previous_power": np.asarray(previous, dtype=float),
-              "generator_limit": np.asarray(limit, dtype=float)}
-    shapes = {"grid_initial": (gm.model.n_x, 1), "fixed_load": (net.n_bus, F + 1), "misc_load": (net.n_bus, F + 1),
-              "previous_power": (net.n_gen, 1), "generator_limit": (net.n_gen, 1)}
-    return {k: _value_array(k, v, shapes[k]) for k, v in values.items()}
+    shapes = grid_parameter_shapes(gm, F)
+    return {k: _value_array(k, v, shapes[k])
+            for k, v in grid_window_values(grid_state, fixed_load, misc_pu, previous, limit).items()}
 
 
 def _check_convergence(it, cfg: AdmmSettings, name: str, window: int) -> None:
