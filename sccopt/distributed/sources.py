@@ -155,13 +155,8 @@ class ProblemBlockSource:
             planner_config = next(c for c in spec.controllers if c["name"] == config["planner"])
             planner = make_controller({**planner_config, "name": f"{config['name']}_planner", "workers": 1},
                                       spec.occupancy["threshold"])
-        return BlockData(sub_cluster_of(scenario, members), truth, forecaster, np.array(initial, dtype=float),
+        return BlockData(sub_cluster(scenario.cluster, members), truth, forecaster, np.array(initial, dtype=float),
                          planner)
-
-
-def sub_cluster_of(scenario, members: np.ndarray) -> BuildingCluster:
-    """The members' thermal parameters."""
-    return sub_cluster(scenario.cluster, members)
 
 
 class BlockForecaster(Forecaster):
