@@ -191,3 +191,14 @@ def test_a_failed_window_is_retried_then_recorded_never_hidden(setting):
     assert np.all(d["status"] == "iteration_limit") and np.all(d["fallback"] == 1)
     # references held at the initial dispatch in every window
     assert np.allclose(grid.mechanical_power[1:, :] - grid.mechanical_power[1:2, :], 0.0, atol=0.05)
+
+
+def test_the_joint_mpc_reads_a_profiles_backend(tmp_path):
+    """A solver profile whose name does not say "osqp" still builds the QP for OSQP (implied bounds left out)."""
+    from sccopt.control.joint_mpc import _backend_name
+
+    profile = tmp_path / "fast.toml"
+    profile.write_text('backend = "osqp"\n[options]\nmax_iter = 100\n')
+    assert _backend_name(str(profile)) == "osqp"
+    assert _backend_name("osqp_joint_mpc") == "osqp" and _backend_name("clarabel_faer") == "clarabel"
+    assert _backend_name("highs") == "highs"

@@ -149,7 +149,7 @@ class JointMPC:
         else:
             # OSQP's polishing fails on the implied bus_hvac >= 0 bound duplicated at buses without buildings
             self.problem = joint_problem(cluster, grid_model, self.grid, **options,
-                                         implied_bounds="osqp" not in str(self.backend))
+                                         implied_bounds="osqp" not in _backend_name(self.backend))
             if self.extra_cost is not None:
                 self.extra_cost(self.problem)
             self.solver = self.problem.ocp.solver(self.backend, **self.backend_options)
@@ -269,3 +269,10 @@ class JointMPC:
         if getattr(self, "_admm", None) is not None:
             self._admm.close()
             self._admm = None
+
+
+def _backend_name(backend: str) -> str:
+    """The backend a name or solver profile (by name or path) stands for."""
+    from sccopt.backends.profiles import load_profile, profile_path
+
+    return load_profile(backend).backend if profile_path(backend) is not None else str(backend)
